@@ -31,6 +31,9 @@ def register(subparsers) -> None:
                    help="stop after N steps of this call, checkpoint written (resume later)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-figures", action="store_true", help="do not write figures/")
+    p.add_argument("--cpu-devices", type=int, default=None, metavar="K",
+                   help="host CPU devices to split each batch over (default "
+                        "$AUVJAX_CPU_DEVICES or the number of cores)")
 
     def func(args):
         from tuning._cli import run

@@ -7,6 +7,7 @@ from typing import NamedTuple
 import jax.numpy as jnp
 
 from ._numerics import abs_smooth, sat
+from ._partials import by_partials
 
 __all__ = ["FrenetErrors", "frenet_errors", "frenet_errors_from_directions", "error_dynamics", "look_ahead", "los_angle"]
 
@@ -61,6 +62,7 @@ def error_dynamics(e: FrenetErrors, c_c, s_dot, v_t, r, beta_dot, *, cos_e=None,
     return x_e_dot, y_e_dot, psi_e_dot
 
 
+@by_partials
 def look_ahead(c_c, k0, L, abs_eps=0.0):
     """Curvature-dependent look-ahead ``Delta = 2L - L sat(k0 |c_c|)`` [m] of (6).
 

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
+from ._partials import by_partials
+
 __all__ = ["sat", "sinc", "sin_difference_quotient", "wrap_angle", "abs_smooth"]
 
 
@@ -40,6 +42,7 @@ def sinc(x):
     return jnp.where(small, series, jnp.sin(x_safe) / x_safe)
 
 
+@by_partials
 def sin_difference_quotient(a, b):
     """``S(a, b) = (sin a - sin b) / (a - b)``, the quotient of (9) and (12).
 

@@ -15,6 +15,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._partials import by_partials
+
 __all__ = [
     "Path",
     "Polynomial",
@@ -186,7 +188,7 @@ def _tangent(path, eta):
     return jax.jvp(lambda e: _point(path, e), (eta,), (jnp.ones_like(eta),))[1]
 
 
-def path_point(path, eta) -> PathPoint:
+def _path_point(path, eta) -> PathPoint:
     """Position, heading, curvature and speed of ``path`` at ``eta`` (Sec. 4.1).
 
     ``c_c = (x' y'' - y' x'') / |p'|^3`` and ``psi_F = atan2(y', x')``, with the
@@ -201,16 +203,24 @@ def path_point(path, eta) -> PathPoint:
     return PathPoint(pos[0], pos[1], psi_F, c_c, sigma, d1[0] / sigma, d1[1] / sigma)
 
 
-def curvature_derivatives(path, eta):
+def _curvature_derivatives(path, eta):
     """``(dc_c/ds, d^2 c_c/ds^2)`` [1/m^2, 1/m^3] at ``eta``, by autodiff of ``c_c``."""
     eta = jnp.asarray(eta, dtype=jnp.result_type(eta, float))
 
     def dc_ds(e):
-        pp, dc = jax.jvp(lambda e_: path_point(path, e_).c_c, (e,), (jnp.ones_like(e),))
-        return dc / path_point(path, e).sigma
+        pp, dc = jax.jvp(lambda e_: _path_point(path, e_).c_c, (e,), (jnp.ones_like(e),))
+        return dc / _path_point(path, e).sigma
 
     d1, d2 = jax.jvp(dc_ds, (eta,), (jnp.ones_like(eta),))
-    return d1, d2 / path_point(path, eta).sigma
+    return d1, d2 / _path_point(path, eta).sigma
+
+
+# Both are pointwise in eta: their derivatives (the closed loop's, and the tuning
+# gradient's through it) are taken from partials in eta, not by pushing tangents
+# through the nested jvp above (see _partials; the path itself is differentiated
+# generically).
+path_point = by_partials(_path_point, generic_argnums=(0,))
+curvature_derivatives = by_partials(_curvature_derivatives, generic_argnums=(0,))
 
 
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(32)

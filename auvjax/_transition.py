@@ -7,6 +7,7 @@ from typing import NamedTuple
 import jax.numpy as jnp
 
 from ._numerics import sat
+from ._partials import by_partials
 
 __all__ = ["Transition", "MODES", "transition_factor", "blend_factor", "switch_speed"]
 
@@ -24,6 +25,7 @@ class Transition(NamedTuple):
     u2: float = 1.5
 
 
+@by_partials
 def transition_factor(u, tr: Transition, k_u):
     """Eq. (29): ``f(u) = 1/2 {1 + sin[pi/2 sat(k_u (u^2 - u1 u2) / (u (u2 - u1)))]}``.
 

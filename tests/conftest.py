@@ -14,6 +14,10 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 os.environ.setdefault("JAX_COMPILATION_CACHE_DIR",
                       os.path.join(tempfile.gettempdir(), "auvjax-test-jax-cache"))
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "1")
+# The CLI asks for one XLA device per core, which is only possible before JAX starts; in
+# this process JAX starts first, so the in-process CLI runs use the one device it has.
+# Several devices are tested in subprocesses (test_montecarlo, test_tuning).
+os.environ.setdefault("AUVJAX_CPU_DEVICES", "1")
 
 import jax  # noqa: E402
 

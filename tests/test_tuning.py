@@ -10,6 +10,8 @@ import math
 import os
 import subprocess
 import sys
+import textwrap
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -34,6 +36,40 @@ TUNING_SET = [
     "tuning.steps=4", "montecarlo.offset_max=10.0", "montecarlo.heading_min=-1.0",
     "montecarlo.heading_max=1.0",
 ]
+
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# The same cost and gradient with the batch split over 2 host devices (shard_map), in a
+# subprocess started with the module's first test so that it compiles in parallel.
+_TWO_DEVICES = textwrap.dedent("""
+    import os, sys
+    os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=2"
+    import jax
+    jax.config.update("jax_enable_x64", True)
+    import numpy as np
+    sys.path.insert(0, sys.argv[1])
+    sys.path.insert(0, os.path.dirname(sys.argv[2]))
+    import test_tuning as t
+    assert len(jax.devices()) == 2, jax.devices()
+    sc = t.load_config(overrides=t.TUNING_SET).scenario
+    m = t.CostModel(sc, t.ParamSpace(t.DEFAULT_TUNE), t.OPTS, t.CostWeights())
+    batch = t.sample_batch(jax.random.key(1), t.B, sc, t.MC)
+    aux, g = m.value_and_grad(m.space.to_theta(sc), batch)
+    np.savez(sys.argv[3], J=aux.J, **{k: v for k, v in g.items()})
+""")
+
+
+@pytest.fixture(scope="module", autouse=True)
+def two_device_proc(tmp_path_factory):
+    out = tmp_path_factory.mktemp("tune2") / "two.npz"
+    env = dict(os.environ, JAX_PLATFORMS="cpu")
+    env.pop("XLA_FLAGS", None)
+    proc = subprocess.Popen([sys.executable, "-c", _TWO_DEVICES, str(ROOT), __file__, str(out)],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    yield proc, out
+    if proc.poll() is None:
+        proc.kill()
 
 
 @pytest.fixture(scope="module")
@@ -67,6 +103,22 @@ SETTINGS = [
     {"k1": 0.4, "k2": -0.3, "k4": 0.5, "k_u": -0.2},
     {"k0": -0.3, "k3": 0.3, "k4": 1.0, "k5": 0.4, "k2": 0.2},
 ]
+
+
+def test_two_devices_give_the_one_device_gradient(model, sc, batch, two_device_proc):
+    """Splitting the batch over 2 devices changes nothing but the summation order."""
+    proc, out = two_device_proc
+    try:
+        _, err = proc.communicate(timeout=600)
+    except subprocess.TimeoutExpired:  # pragma: no cover
+        proc.kill()
+        pytest.fail("2-device subprocess timed out")
+    assert proc.returncode == 0, err[-3000:]
+    two = np.load(out)
+    aux, g = model.value_and_grad(model.space.to_theta(sc), batch)
+    np.testing.assert_allclose(two["J"], aux.J, rtol=1e-12)
+    for k, v in g.items():
+        np.testing.assert_allclose(two[k], v, rtol=1e-10, err_msg=k)
 
 
 @pytest.mark.parametrize("shift", SETTINGS, ids=["paper", "set1", "set2"])

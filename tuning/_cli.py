@@ -216,6 +216,13 @@ def write_outputs(out_dir, cfg, result, converge_tol=0.1, figures=True) -> dict:
 
 def run(args) -> int:
     """Entry point of ``auvjax tune`` (see :mod:`auvjax._cli_tune`)."""
+    from auvjax._cli_montecarlo import default_cpu_devices, set_cpu_devices
+
+    k = args.cpu_devices if args.cpu_devices is not None else default_cpu_devices()
+    if k < 1:
+        raise ValueError(f"--cpu-devices must be >= 1, got {k}")
+    set_cpu_devices(k)  # before JAX starts: one XLA device per core, a batch split over them
+
     from auvjax._cli import config_from_args
 
     from ._optimize import settings_from_config, tune

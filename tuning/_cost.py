@@ -30,11 +30,12 @@ mask applied to values, unlike a mask applied to cotangents).
 
 from __future__ import annotations
 
-from functools import partial
+from functools import lru_cache, partial
 from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from auvjax import NominalPlant, SimOptions, cast, simulate
 
@@ -115,44 +116,68 @@ def _run(theta, ini, veh, base, weights, space, options) -> RunTerms:
                     sol.final_output.x_e, sol.final_output.y_e)
 
 
-_STATIC = ("space", "options")
-
-
-@partial(jax.jit, static_argnames=_STATIC)
-def _batch_terms(theta, batch, base, weights, *, space, options) -> RunTerms:
+def _per_run_terms(theta, batch, base, weights, *, space, options) -> RunTerms:
     f = partial(_run, base=base, weights=weights, space=space, options=options)
     return jax.vmap(f, in_axes=(None, 0, 0))(theta, batch.initial, batch.vehicle)
 
 
-@partial(jax.jit, static_argnames=_STATIC)
-def _value(theta, batch, base, weights, *, space, options) -> CostAux:
-    t = _batch_terms(theta, batch, base, weights, space=space, options=options)
-    return _summary(t, weights, jnp.int32(0))
+def _per_run_grads(theta, batch, base, weights, *, space, options, mode):
+    """``(∇_θ J_i, RunTerms)`` of every run of ``batch``."""
 
-
-@partial(jax.jit, static_argnames=_STATIC + ("mode",))
-def _value_and_grad(theta, batch, base, weights, *, space, options, mode):
     def one(th, ini, veh):
         t = _run(th, ini, veh, base, weights, space, options)
         return t.J, t
 
-    if mode == "forward":
-        # d J_i / d theta by forward mode: one tangent per tuned parameter, memory
-        # independent of the horizon.
-        def fwd(th, ini, veh):
-            g, t = jax.jacfwd(one, has_aux=True)(th, ini, veh)
-            return g, t
+    # forward: one tangent per tuned parameter, memory flat in the horizon;
+    # reverse: one cotangent, the scan's steps rematerialised (SimOptions.checkpoint).
+    d = jax.jacfwd if mode == "forward" else jax.grad
+    return jax.vmap(d(one, has_aux=True), in_axes=(None, 0, 0))(
+        theta, batch.initial, batch.vehicle)
 
-        grads, t = jax.vmap(fwd, in_axes=(None, 0, 0))(theta, batch.initial, batch.vehicle)
-    else:
-        grads, t = jax.vmap(jax.grad(one, has_aux=True), in_axes=(None, 0, 0))(
-            theta, batch.initial, batch.vehicle)
+
+def _sharded(fn, devices: tuple):
+    """``fn(theta, batch, base, weights)`` with the batch split over ``devices``.
+
+    Runs are independent, so each device takes its slice of the batch and returns its
+    runs' values and gradients (``shard_map``, no collective); the batch mean is taken
+    after, in :func:`_mean_grad`. With one device this is ``fn`` itself.
+    """
+    if len(devices) == 1:
+        return fn
+    from jax.sharding import Mesh, PartitionSpec as P
+
+    mesh = Mesh(np.asarray(devices), ("batch",))
+    # the scan carry starts from constants, which the varying-axis check rejects; nothing
+    # in the body communicates (as in auvjax._montecarlo)
+    return jax.shard_map(fn, mesh=mesh, in_specs=(P(), P("batch"), P(), P()),
+                         out_specs=P("batch"), check_vma=False)
+
+
+def _mean_grad(grads, t: RunTerms):
+    """Batch-mean gradient over the converged runs with a finite gradient (module
+    docstring), and the number of converged runs whose gradient was not finite."""
     fin = jax.vmap(_all_finite)(grads)
     use = t.ok & fin
     n = t.J.shape[0]
     g = jax.tree.map(lambda gi: jnp.sum(jnp.where(use, gi, 0.0), axis=0) / n, grads)
-    bad = jnp.sum(t.ok & ~fin).astype(jnp.int32)
-    return _summary(t, weights, bad), g, t
+    return g, jnp.sum(t.ok & ~fin).astype(jnp.int32)
+
+
+@lru_cache(maxsize=32)
+def _programs(space, options, mode, devices: tuple):
+    """The compiled ``terms``, ``value`` and ``value_and_grad`` of one configuration."""
+    terms = _sharded(partial(_per_run_terms, space=space, options=options), devices)
+    grads = _sharded(partial(_per_run_grads, space=space, options=options, mode=mode), devices)
+
+    def value(theta, batch, base, weights):
+        return _summary(terms(theta, batch, base, weights), weights, jnp.int32(0))
+
+    def value_and_grad(theta, batch, base, weights):
+        gi, t = grads(theta, batch, base, weights)
+        g, bad = _mean_grad(gi, t)
+        return _summary(t, weights, bad), g, t
+
+    return jax.jit(terms), jax.jit(value), jax.jit(value_and_grad)
 
 
 #: Gradient modes: ``forward`` (``jax.jacfwd``, cost ~ number of tuned parameters,
@@ -170,19 +195,25 @@ class CostModel:
         options: :class:`auvjax.SimOptions`; ``save_every`` is forced to None.
         weights: :class:`CostWeights`.
         gradient: ``"forward"`` or ``"reverse"`` (see :data:`GRADIENTS`).
+        devices: the JAX devices a batch is split over (default: all of
+            ``jax.devices()``; the ``auvjax`` CLI makes one per CPU core). A batch of
+            ``B`` runs uses the largest number of them that divides ``B``.
 
-    The compiled programs are module-level ``jit`` functions keyed by the static
-    ``space``, ``options`` and batch shape, so two models that differ only in their
-    scenario values or weights share them.
+    The compiled programs are cached by the static ``space``, ``options``, gradient
+    mode and devices (and ``jit`` by batch shape), so two models that differ only in
+    their scenario values or weights share them.
     """
 
     def __init__(self, base, space, options: SimOptions, weights: CostWeights,
-                 gradient: str = "forward"):
+                 gradient: str = "forward", devices=None):
         import dataclasses
 
         if gradient not in GRADIENTS:
             raise ValueError(f"tuning.gradient must be one of {', '.join(GRADIENTS)}; "
                              f"got {gradient!r}")
+        self.devices = tuple(jax.devices() if devices is None else devices)
+        if not self.devices:
+            raise ValueError("CostModel: devices must not be empty")
         self.base, self.space, self.gradient = base, space, gradient
         self.weights = CostWeights(*(float(w) for w in weights))
         self.options = dataclasses.replace(options, save_every=None)
@@ -190,12 +221,14 @@ class CostModel:
         self._base = cast(base, dtype)
         self._weights = cast(self.weights, dtype)
 
-    def _kw(self):
-        return dict(space=self.space, options=self.options)
+    def _programs(self, batch: Batch):
+        n = jax.tree.leaves(batch.initial)[0].shape[0]
+        k = max(d for d in range(1, len(self.devices) + 1) if n % d == 0)
+        return _programs(self.space, self.options, self.gradient, self.devices[:k])
 
     def value(self, theta, batch: Batch) -> CostAux:
         """:class:`CostAux` of θ on ``batch`` (forward only)."""
-        return _value(theta, batch, self._base, self._weights, **self._kw())
+        return self._programs(batch)[1](theta, batch, self._base, self._weights)
 
     def value_and_grad(self, theta, batch: Batch):
         """``(CostAux, ∇_θ J)`` with ∇J a dict like θ."""
@@ -203,12 +236,11 @@ class CostModel:
 
     def value_grad_terms(self, theta, batch: Batch):
         """``(CostAux, ∇_θ J, RunTerms)``: the gradient and the per-run terms."""
-        return _value_and_grad(theta, batch, self._base, self._weights, mode=self.gradient,
-                               **self._kw())
+        return self._programs(batch)[2](theta, batch, self._base, self._weights)
 
     def run_terms(self, theta, batch: Batch) -> RunTerms:
         """Per-run :class:`RunTerms` (leading axis: run)."""
-        return _batch_terms(theta, batch, self._base, self._weights, **self._kw())
+        return self._programs(batch)[0](theta, batch, self._base, self._weights)
 
     def evaluate(self, theta, batch: Batch, converge_tol: float = 0.1) -> dict:
         """A JSON-ready summary of θ on ``batch``: the penalised cost ``J``, means over
