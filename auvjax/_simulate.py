@@ -326,7 +326,7 @@ def _solve(sc, plant, dt, max_error, *, n_steps, save_every, mode, checkpoint, d
                    (obs0.out.V2, obs0.out.tau_v))
     step = partial(_step, rhs=rhs, sc=sc, dt=dt, max_error=max_error, z_safe=z0)
     if checkpoint:
-        step = jax.checkpoint(step)
+        step = jax.checkpoint(step, prevent_cse=False)
 
     def run(c, n):
         return jax.lax.scan(lambda c_, _: (step(c_)[0], None), c, None, length=n)[0]

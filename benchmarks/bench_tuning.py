@@ -16,18 +16,21 @@ vmapped batch, and (c) random search (Gaussian around the paper gains in log spa
 same population size), each for the same wall-clock budget after compilation. Prints
 the best training cost and its held-out cost against wall time.
 
-Measured on the shared 2-vCPU machine (2026-12-13, float64, analytic rates; load varied
-0.4-7, so timings are +-30% or worse):
+Measured on the shared 2-vCPU machine (2026-12-13, float64, analytic rates). The
+forward pass alone varied 3.4-5.0 s from one process to the next, so only ratios
+measured within one process are quoted (logs in ``results/``):
 
-* B = 256, 150 s, dt = 0.01 (one invocation, load ~1): forward 3.7 s; forward-mode
-  gradient 24.9 s (6.7x), peak RSS 0.79 GiB; reverse with jax.checkpoint 54.6 s
-  (14.6x), 1.50 GiB. Reverse without checkpoint at B = 16, 20 s: 94x forward and
-  1.5 GiB above the forward pass (~47 kB per trajectory-step, i.e. far beyond RAM at
-  B = 256, 150 s; not run).
+* grad, B = 256, 150 s, dt = 0.01, 1 device: forward-mode gradient 4.0x, 4.9x, 5.3x,
+  6.0x the forward pass (four processes), 0.74-0.77 GiB; reverse with jax.checkpoint
+  5.6x, 6.6x, 1.26 GiB. 2 devices: forward pass 2.6 s, forward mode 14.1 s (5.4x),
+  reverse 15.5 s (6.0x). Before auvjax._partials (commit 1659b7a, same script and
+  session): forward mode 4.7x, 4.7x, 5.6x; reverse 11.1x, 1.49 GiB. Target <= 4x:
+  missed. Reverse without checkpoint (old measurement, B = 16, 20 s): ~47 kB per
+  trajectory-step, far beyond RAM at B = 256, 150 s.
 * compare, budget 120 s each, B = 16 x 60 s training batch, held-out 64 (paper gains:
-  1350): Adam 569 held-out at 120 s; CMA-ES 621 (train 407: it overfits the fixed
-  batch); random search 1131. Adam reaches CMA-ES's final held-out cost at 81 s (68%
-  of the budget), not within a third.
+  1350), 2 devices for all three: Adam 616 held-out at 120 s (561 at 60 s); CMA-ES
+  621 (train 406 within 24 s: it fits the fixed batch harder); random search 930. Adam
+  reaches CMA-ES's final held-out cost at 28 s (23 % of the budget).
 
 Usage::
 
@@ -47,10 +50,12 @@ import sys
 import time
 
 
-def _setup():
+def _setup(devices=None):
     import jax
 
     jax.config.update("jax_enable_x64", True)
+    if devices:
+        jax.config.update("jax_num_cpu_devices", int(devices))
     import auvjax as aj
     from tuning._cost import CostModel, CostWeights
     from tuning._params import DEFAULT_TUNE, ParamSpace
@@ -63,9 +68,10 @@ def _rss_gib():
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
 
 
-def one_config(mode, B, horizon, dt, precision, reps):
+def one_config(mode, B, horizon, dt, precision, reps, devices=1):
     """Run in a subprocess: compile + time one mode; print a JSON line."""
-    jax, aj, CostModel, CostWeights, ParamSpace, DEFAULT_TUNE, sample_batch = _setup()
+    jax, aj, CostModel, CostWeights, ParamSpace, DEFAULT_TUNE, sample_batch = _setup(devices)
+    assert len(jax.devices()) == devices, jax.devices()
     sc = aj.paper_scenario()
     grad_mode = "forward" if mode in ("value", "jacfwd") else "reverse"
     opts = aj.SimOptions(dt=dt, horizon=horizon, save_every=None, precision=precision,
@@ -84,7 +90,8 @@ def one_config(mode, B, horizon, dt, precision, reps):
         jax.block_until_ready(f())
         ts.append(time.perf_counter() - t)
     print(json.dumps(dict(mode=mode, B=B, horizon=horizon, dt=dt, precision=precision,
-                          compile_plus_first_s=compile_s, run_s=min(ts),
+                          devices=devices, compile_plus_first_s=compile_s,
+                          run_s=sorted(ts)[len(ts) // 2], runs_s=ts,
                           rss_before_gib=rss0, peak_rss_gib=_rss_gib())))
 
 
@@ -93,7 +100,7 @@ def bench_grad(a):
     res = {}
     for mode in modes:
         cmd = [sys.executable, __file__, "_one", mode, str(a.batch), str(a.horizon), str(a.dt),
-               a.precision, str(a.reps)]
+               a.precision, str(a.reps), str(a.devices)]
         print(f"... {mode} (B={a.batch}, {a.horizon} s, dt={a.dt})", flush=True)
         t = time.perf_counter()
         out = subprocess.run(cmd, capture_output=True, text=True, timeout=a.timeout)
@@ -110,7 +117,8 @@ def bench_grad(a):
     fwd = res["value"]["run_s"]
     steps = round(a.horizon / a.dt)
     scale = (256 * 15000) / (a.batch * steps)
-    print(f"\nB={a.batch}, {a.horizon} s at dt={a.dt} ({steps} steps), {a.precision}:")
+    print(f"\nB={a.batch}, {a.horizon} s at dt={a.dt} ({steps} steps), {a.precision}, "
+          f"{a.devices} device(s), median of {a.reps}:")
     print(f"{'mode':12s} {'run [s]':>9s} {'x forward':>9s} {'peak RSS':>9s}   "
           f"extrapolated to B=256, 150 s, dt=0.01 (x{scale:.3g})")
     for mode, r in res.items():
@@ -124,7 +132,12 @@ def bench_grad(a):
 def bench_compare(a):
     import numpy as np
 
-    jax, aj, CostModel, CostWeights, ParamSpace, DEFAULT_TUNE, sample_batch = _setup()
+    from auvjax._cli_montecarlo import default_cpu_devices
+
+    jax, aj, CostModel, CostWeights, ParamSpace, DEFAULT_TUNE, sample_batch = _setup(
+        a.devices or default_cpu_devices())
+    print(f"{len(jax.devices())} device(s): Adam's gradient batch and the CMA-ES / random "
+          "search populations alike are split over them", flush=True)
     import jax.numpy as jnp
     import optax
 
@@ -230,8 +243,8 @@ def main(argv=None):
     if argv is None:
         argv = sys.argv[1:]
     if argv and argv[0] == "_one":
-        _, mode, B, H, dt, prec, reps = argv
-        return one_config(mode, int(B), float(H), float(dt), prec, int(reps))
+        _, mode, B, H, dt, prec, reps, ndev = argv
+        return one_config(mode, int(B), float(H), float(dt), prec, int(reps), int(ndev))
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = p.add_subparsers(dest="what", required=True)
     g = sub.add_parser("grad")
@@ -239,7 +252,9 @@ def main(argv=None):
     g.add_argument("--horizon", type=float, default=150.0)
     g.add_argument("--dt", type=float, default=0.01)
     g.add_argument("--precision", default="float64")
-    g.add_argument("--reps", type=int, default=1)
+    g.add_argument("--reps", type=int, default=3, help="timed runs (median reported)")
+    g.add_argument("--devices", type=int, default=1,
+                   help="host CPU devices the batch is split over (forward and gradient alike)")
     g.add_argument("--modes", default="value,jacfwd,grad_remat,grad")
     g.add_argument("--timeout", type=float, default=1800)
     c = sub.add_parser("compare")
@@ -252,6 +267,8 @@ def main(argv=None):
     c.add_argument("--sigma", type=float, default=0.3, help="log-space step (CMA, random)")
     c.add_argument("--lr", type=float, default=0.05)
     c.add_argument("--seed", type=int, default=0)
+    c.add_argument("--devices", type=int, default=None,
+                   help="host CPU devices (default: one per core, as the tune CLI)")
     a = p.parse_args(argv)
     os.environ.setdefault("MPLBACKEND", "Agg")
     (bench_grad if a.what == "grad" else bench_compare)(a)

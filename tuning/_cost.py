@@ -26,6 +26,11 @@ batch mean is formed in value space: a run whose status is not ok, or whose
 gradient is not finite, contributes 0 and is counted in ``bad_grad``. A NaN in one
 run can therefore never reach the update (``0 * nan = nan`` cannot leak through a
 mask applied to values, unlike a mask applied to cotangents).
+
+**Devices.** The runs of a batch are independent, so the batch is split over the
+available devices with ``shard_map`` (each device returns its runs' terms and
+gradients; the mean is taken after). Only the summation order depends on the device
+count.
 """
 
 from __future__ import annotations
