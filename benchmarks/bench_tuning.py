@@ -30,7 +30,8 @@ measured within one process are quoted (logs in ``results/``):
 * compare, budget 120 s each, B = 16 x 60 s training batch, held-out 64 (paper gains:
   1350), 2 devices for all three: Adam 616 held-out at 120 s (561 at 60 s); CMA-ES
   621 (train 406 within 24 s: it fits the fixed batch harder); random search 930. Adam
-  reaches CMA-ES's final held-out cost at 28 s (23 % of the budget).
+  reaches CMA-ES's final held-out cost at 28 s (23 % of the budget). All on 1 device:
+  45 s (38 %; Adam 155 iterations, CMA-ES 189). Before auvjax._partials, 1 device: 81 s.
 
 Usage::
 
