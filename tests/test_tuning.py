@@ -139,6 +139,40 @@ def test_gradient_matches_central_differences(model, sc, batch, shift):
         assert abs(float(g[k]) - fd) <= 1e-4 * max(abs(fd), 1e-3 * gnorm), (k, float(g[k]), fd)
 
 
+PLANT_SET = ["plant.current_speed=0.1", "plant.current_direction=1.0",
+             "plant.saturation=\"tanh\"", "plant.tau_u_max=800.0", "plant.error_N_r=0.2"]
+
+
+def test_plant_section_reaches_the_cost(model, sc, batch):
+    """[plant] effects are applied in every run, on top of the sampled vehicle: with
+    every effect off the cost is the nominal one; with a current, tanh thrust limits
+    and a yaw-damping error it differs, and its gradient still matches central
+    differences (float64, 1e-4)."""
+    from tuning._optimize import plant_of_config
+
+    assert plant_of_config(load_config(overrides=TUNING_SET)) == (None, None)
+    theta = model.space.to_theta(sc)
+    off = CostModel(sc, model.space, OPTS, CostWeights(), plant=aj.RealisticPlant(sc.vehicle))
+    assert float(off.value(theta, batch).J) == pytest.approx(
+        float(model.value(theta, batch).J), rel=1e-12)
+    plant, errors = plant_of_config(load_config(overrides=TUNING_SET + PLANT_SET))
+    assert isinstance(plant, aj.RealisticPlant) and errors["N_r"] == 0.2
+    m = CostModel(sc, model.space, OPTS, CostWeights(), plant=plant, plant_errors=errors)
+    aux, g = m.value_and_grad(theta, batch)
+    assert float(aux.diverged) == 0.0 and int(aux.bad_grad) == 0
+    assert abs(float(aux.J) / float(model.value(theta, batch).J) - 1.0) > 1e-3
+    h = 1e-5
+    gnorm = math.sqrt(sum(float(v) ** 2 for v in g.values()))
+    for k in ("k1", "k2", "k4"):
+        tp, tm = dict(theta), dict(theta)
+        tp[k], tm[k] = theta[k] + h, theta[k] - h
+        fd = (float(m.value(tp, batch).J) - float(m.value(tm, batch).J)) / (2 * h)
+        assert abs(float(g[k]) - fd) <= 1e-4 * max(abs(fd), 1e-3 * gnorm), (k, float(g[k]), fd)
+    with pytest.raises(ValueError, match="N_rr_typo"):
+        CostModel(sc, model.space, OPTS, CostWeights(), plant=plant,
+                  plant_errors={"N_rr_typo": 0.1})
+
+
 def _state(**kw):
     base = dict(x=60.0, y=-20.0, psi=3 * math.pi / 4, u=0.1, v=0.0, r=0.0, s=0.0, eta=0.0)
     base.update(kw)

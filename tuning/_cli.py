@@ -72,7 +72,8 @@ def build_report(cfg, result, converge_tol: float) -> dict:
                                                             converge_tol))}
     long_opts = dataclasses.replace(cfg.sim, save_every=None, precision=s.precision)
     if (long_opts.dt, long_opts.horizon) != (s.dt, s.horizon):
-        lm = CostModel(cfg.scenario, result.space, long_opts, s.weights())
+        lm = CostModel(cfg.scenario, result.space, long_opts, s.weights(),
+                       plant=model.plant, plant_errors=model.plant_errors)
         rep["heldout_sim_horizon"] = _compare(lm.evaluate(theta0, held, converge_tol),
                                               lm.evaluate(result.best_theta, held,
                                                           converge_tol))
@@ -120,7 +121,7 @@ def _figures(cfg, result, figdir):
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from auvjax import simulate
+    from auvjax import plant_from_config, simulate
     from auvjax._path import path_point
 
     os.makedirs(figdir, exist_ok=True)
@@ -131,7 +132,8 @@ def _figures(cfg, result, figdir):
     sc0 = cfg.scenario
     sc1 = result.space.apply(result.best_theta, sc0)
     sc1 = jax_tree_floats(sc1)
-    runs = {"paper (Table 3)": simulate(sc0, opts), "tuned": simulate(sc1, opts)}
+    plant = plant_from_config(cfg)  # the [plant] effects, as in training (None: exact)
+    runs = {"paper (Table 3)": simulate(sc0, opts, plant), "tuned": simulate(sc1, opts, plant)}
     eta = np.linspace(0.0, float(np.max(np.asarray(runs["tuned"].trajectory.eta))) * 1.05 + 1.0,
                       600)
     import jax

@@ -42,7 +42,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from auvjax import NominalPlant, SimOptions, cast, simulate
+from auvjax import NominalPlant, SimOptions, cast, perturb_vehicle, simulate
 
 from ._sampling import Batch
 
@@ -112,25 +112,36 @@ def _summary(t: RunTerms, w: CostWeights, bad_grad) -> CostAux:
                    mean_ok(t.ise_y_e), mean_ok(t.ise_psi_e), 1.0 - n_ok / n, bad_grad)
 
 
-def _run(theta, ini, veh, base, weights, space, options) -> RunTerms:
+def plant_of_run(template, errors, veh):
+    """The plant of one run: the batch's vehicle ``veh`` (the ``[montecarlo]``
+    perturbation) with the ``[plant]`` relative errors applied on top, inside the
+    ``[plant]`` effects of ``template`` (a :class:`auvjax.RealisticPlant`); the exact
+    model ``NominalPlant(veh)`` when ``template`` is None."""
+    if template is None:
+        return NominalPlant(veh)
+    return template.replace(vehicle=perturb_vehicle(veh, errors))
+
+
+def _run(theta, ini, veh, ctx, weights, space, options) -> RunTerms:
+    base, template, errors = ctx
     sc = space.apply(theta, base)._replace(initial=ini)
-    sol = simulate(sc, options, plant=NominalPlant(veh))
+    sol = simulate(sc, options, plant=plant_of_run(template, errors, veh))
     J, tr, ef = run_cost(sol.metrics, weights)
     m = sol.metrics
     return RunTerms(J, tr, ef, m.ise_x_e, m.ise_y_e, m.ise_psi_e, sol.status == 0, sol.status,
                     sol.final_output.x_e, sol.final_output.y_e)
 
 
-def _per_run_terms(theta, batch, base, weights, *, space, options) -> RunTerms:
-    f = partial(_run, base=base, weights=weights, space=space, options=options)
+def _per_run_terms(theta, batch, ctx, weights, *, space, options) -> RunTerms:
+    f = partial(_run, ctx=ctx, weights=weights, space=space, options=options)
     return jax.vmap(f, in_axes=(None, 0, 0))(theta, batch.initial, batch.vehicle)
 
 
-def _per_run_grads(theta, batch, base, weights, *, space, options, mode):
+def _per_run_grads(theta, batch, ctx, weights, *, space, options, mode):
     """``(∇_θ J_i, RunTerms)`` of every run of ``batch``."""
 
     def one(th, ini, veh):
-        t = _run(th, ini, veh, base, weights, space, options)
+        t = _run(th, ini, veh, ctx, weights, space, options)
         return t.J, t
 
     # forward: one tangent per tuned parameter, memory flat in the horizon;
@@ -141,7 +152,7 @@ def _per_run_grads(theta, batch, base, weights, *, space, options, mode):
 
 
 def _sharded(fn, devices: tuple):
-    """``fn(theta, batch, base, weights)`` with the batch split over ``devices``.
+    """``fn(theta, batch, ctx, weights)`` with the batch split over ``devices``.
 
     Runs are independent, so each device takes its slice of the batch and returns its
     runs' values and gradients (``shard_map``, no collective); the batch mean is taken
@@ -174,11 +185,11 @@ def _programs(space, options, mode, devices: tuple):
     terms = _sharded(partial(_per_run_terms, space=space, options=options), devices)
     grads = _sharded(partial(_per_run_grads, space=space, options=options, mode=mode), devices)
 
-    def value(theta, batch, base, weights):
-        return _summary(terms(theta, batch, base, weights), weights, jnp.int32(0))
+    def value(theta, batch, ctx, weights):
+        return _summary(terms(theta, batch, ctx, weights), weights, jnp.int32(0))
 
-    def value_and_grad(theta, batch, base, weights):
-        gi, t = grads(theta, batch, base, weights)
+    def value_and_grad(theta, batch, ctx, weights):
+        gi, t = grads(theta, batch, ctx, weights)
         g, bad = _mean_grad(gi, t)
         return _summary(t, weights, bad), g, t
 
@@ -200,6 +211,13 @@ class CostModel:
         options: :class:`auvjax.SimOptions`; ``save_every`` is forced to None.
         weights: :class:`CostWeights`.
         gradient: ``"forward"`` or ``"reverse"`` (see :data:`GRADIENTS`).
+        plant: ``None`` (every run drives the exact model of its sampled vehicle) or a
+            :class:`auvjax.RealisticPlant` whose effects (current, limits, lag, lateral
+            thruster, failure) every run gets, e.g. ``auvjax.plant_from_config(cfg)``.
+            Its ``vehicle`` is replaced per run by the sampled one with
+            ``plant_errors`` applied (:func:`plant_of_run`).
+        plant_errors: ``{Table 1 name: relative error}`` of the plant (``[plant]
+            error_*``); ``None``: none.
         devices: the JAX devices a batch is split over (default: all of
             ``jax.devices()``; the ``auvjax`` CLI makes one per CPU core). A batch of
             ``B`` runs uses the largest number of them that divides ``B``.
@@ -210,7 +228,7 @@ class CostModel:
     """
 
     def __init__(self, base, space, options: SimOptions, weights: CostWeights,
-                 gradient: str = "forward", devices=None):
+                 gradient: str = "forward", devices=None, plant=None, plant_errors=None):
         import dataclasses
 
         if gradient not in GRADIENTS:
@@ -223,7 +241,12 @@ class CostModel:
         self.weights = CostWeights(*(float(w) for w in weights))
         self.options = dataclasses.replace(options, save_every=None)
         dtype = jnp.float64 if options.precision == "float64" else jnp.result_type(float)
-        self._base = cast(base, dtype)
+        self.plant = plant
+        errors = {k: float(v) for k, v in (plant_errors or {}).items()}
+        self.plant_errors = errors
+        perturb_vehicle(base.vehicle, errors)  # validates the names before tracing
+        self._ctx = (cast(base, dtype), None if plant is None else cast(plant, dtype),
+                     cast(errors, dtype))
         self._weights = cast(self.weights, dtype)
 
     def _programs(self, batch: Batch):
@@ -233,7 +256,7 @@ class CostModel:
 
     def value(self, theta, batch: Batch) -> CostAux:
         """:class:`CostAux` of θ on ``batch`` (forward only)."""
-        return self._programs(batch)[1](theta, batch, self._base, self._weights)
+        return self._programs(batch)[1](theta, batch, self._ctx, self._weights)
 
     def value_and_grad(self, theta, batch: Batch):
         """``(CostAux, ∇_θ J)`` with ∇J a dict like θ."""
@@ -241,11 +264,11 @@ class CostModel:
 
     def value_grad_terms(self, theta, batch: Batch):
         """``(CostAux, ∇_θ J, RunTerms)``: the gradient and the per-run terms."""
-        return self._programs(batch)[2](theta, batch, self._base, self._weights)
+        return self._programs(batch)[2](theta, batch, self._ctx, self._weights)
 
     def run_terms(self, theta, batch: Batch) -> RunTerms:
         """Per-run :class:`RunTerms` (leading axis: run)."""
-        return self._programs(batch)[0](theta, batch, self._base, self._weights)
+        return self._programs(batch)[0](theta, batch, self._ctx, self._weights)
 
     def evaluate(self, theta, batch: Batch, converge_tol: float = 0.1) -> dict:
         """A JSON-ready summary of θ on ``batch``: the penalised cost ``J``, means over

@@ -39,7 +39,7 @@ from ._cost import GRADIENTS, CostModel, CostWeights
 from ._params import ParamSpace, parse_tune
 from ._sampling import batch_sampler, sample_batch
 
-__all__ = ["TuneSettings", "settings_from_config", "TuneResult", "tune"]
+__all__ = ["TuneSettings", "settings_from_config", "TuneResult", "tune", "plant_of_config"]
 
 CHECKPOINT = os.path.join("checkpoint", "state.npz")
 
@@ -135,6 +135,19 @@ def settings_from_config(cfg, steps=None, batch=None, seed=None, tune=None) -> T
     except ValueError as exc:
         raise ConfigError(str(exc).replace("sim.", "tuning.")) from None
     return s
+
+
+def plant_of_config(cfg):
+    """``(plant, plant_errors)`` of the ``[plant]`` section for :class:`CostModel`:
+    ``(None, None)`` when every effect is off (each run drives the exact model of its
+    sampled vehicle), else the :class:`auvjax.RealisticPlant` and its ``error_*``."""
+    from auvjax import plant_from_config
+    from auvjax._effects import TABLE1
+
+    plant = plant_from_config(cfg)
+    if plant is None:
+        return None, None
+    return plant, {k: cfg["plant"][f"error_{k}"] for k in TABLE1}
 
 
 def make_optimizer(s: TuneSettings):
@@ -251,7 +264,9 @@ def tune(cfg, settings: TuneSettings, out_dir: Optional[str] = None, resume: boo
     mc = cfg.sections.get("montecarlo")
     space = ParamSpace(s.tune)
     opts = s.sim_options(cfg.sim)
-    model = CostModel(sc, space, opts, s.weights(), gradient=s.gradient)
+    plant, errors = plant_of_config(cfg)
+    model = CostModel(sc, space, opts, s.weights(), gradient=s.gradient, plant=plant,
+                      plant_errors=errors)
     tx = make_optimizer(s)
     theta0 = space.to_theta(sc)
     opt0 = tx.init(theta0)
