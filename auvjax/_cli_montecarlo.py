@@ -67,6 +67,22 @@ def set_cpu_devices(k: int) -> bool:
     return True
 
 
+def add_cpu_devices_arg(p, what: str) -> None:
+    """The ``--cpu-devices K`` option of the commands that split a batch over devices."""
+    p.add_argument("--cpu-devices", type=int, default=None, metavar="K",
+                   help=f"host CPU devices to split {what} over (default "
+                        "$AUVJAX_CPU_DEVICES or the number of cores)")
+
+
+def apply_cpu_devices(args) -> None:
+    """Validate ``--cpu-devices`` and ask JAX for that many host devices (before it
+    starts): one XLA device per core by default."""
+    k = args.cpu_devices if args.cpu_devices is not None else default_cpu_devices()
+    if k < 1:
+        raise ValueError(f"--cpu-devices must be >= 1, got {k}")
+    set_cpu_devices(k)
+
+
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "montecarlo",
@@ -81,9 +97,7 @@ def register(subparsers) -> None:
                    help="runs per compiled batch (montecarlo.chunk; default auto)")
     p.add_argument("--precision", choices=("float32", "float64"), default="float32",
                    help="floating-point precision (default float32; overrides sim.precision)")
-    p.add_argument("--cpu-devices", type=int, default=None, metavar="K",
-                   help="host CPU devices to shard over (default $AUVJAX_CPU_DEVICES or "
-                        "the number of cores)")
+    add_cpu_devices_arg(p, "the runs")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
     p.add_argument("--no-figures", action="store_true", help="skip DIR/figures/")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -96,10 +110,7 @@ def _peak_rss_mib() -> float:
 
 def run(args) -> int:
     t_start = time.perf_counter()
-    k = args.cpu_devices if args.cpu_devices is not None else default_cpu_devices()
-    if k < 1:
-        raise ValueError(f"--cpu-devices must be >= 1, got {k}")
-    set_cpu_devices(k)
+    apply_cpu_devices(args)
 
     import dataclasses
 

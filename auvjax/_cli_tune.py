@@ -11,6 +11,7 @@ __all__ = ["register"]
 
 def register(subparsers) -> None:
     from ._cli import add_config_args
+    from ._cli_montecarlo import add_cpu_devices_arg
 
     p = subparsers.add_parser(
         "tune",
@@ -31,9 +32,7 @@ def register(subparsers) -> None:
                    help="stop after N steps of this call, checkpoint written (resume later)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-figures", action="store_true", help="do not write figures/")
-    p.add_argument("--cpu-devices", type=int, default=None, metavar="K",
-                   help="host CPU devices to split each batch over (default "
-                        "$AUVJAX_CPU_DEVICES or the number of cores)")
+    add_cpu_devices_arg(p, "each batch")
 
     def func(args):
         from tuning._cli import run

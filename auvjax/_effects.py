@@ -372,6 +372,11 @@ def check_plant(plant: RealisticPlant, dt: float | None = None) -> None:
                               "(check the plant.error_* model errors)")
 
 
+def plant_errors(cfg) -> dict:
+    """``{Table 1 name: relative error}`` of the ``[plant]`` section (``error_*``)."""
+    return {k: cfg["plant"][f"error_{k}"] for k in TABLE1}
+
+
 def plant_from_config(cfg):
     """The plant of a :class:`auvjax.Config`'s ``[plant]`` section, or ``None`` when
     every effect is off (the nominal plant, the paper's perfect world)."""
@@ -388,7 +393,7 @@ def plant_from_config(cfg):
     for k in ("tau_u_max", "tau_v_max", "tau_r_max", "lateral_u_half"):
         if p[k] < 0:
             raise _err(k, f"must be >= 0 (0 = off), got {p[k]!r}")
-    vehicle = perturb_vehicle(cfg.scenario.vehicle, {k: p[f"error_{k}"] for k in TABLE1})
+    vehicle = perturb_vehicle(cfg.scenario.vehicle, plant_errors(cfg))
     off = lambda x: INF if x == 0.0 else x  # noqa: E731
     plant = RealisticPlant(
         vehicle=vehicle,

@@ -12,22 +12,17 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import subprocess
-import sys
-import textwrap
-from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from _two_devices import TwoDeviceRun
 
 import auvjax as aj
 from auvjax._montecarlo import (MC_STATUS, TABLE1, check_montecarlo, run_batch, sample_runs,
                                 summarize)
 
-ROOT = Path(__file__).resolve().parents[1]
 N = 16
 SEED = 7
 MC = {"rel_all": 0.1, "rel_N_r": 0.3, "offset_max": 15.0, "u0_min": 0.1, "u0_max": 1.0}
@@ -35,16 +30,9 @@ OPTS = aj.SimOptions(dt=0.01, horizon=5.0, save_every=None, precision="float64")
 # two runs made to diverge: one beyond the error bound, one beyond RK4's stability
 BAD = {3: ("error_bound", 1500.0, 0.5), 5: ("stiff_step", 400.0, 1.0)}
 
-_SUBPROCESS = textwrap.dedent("""
-    import os, sys
-    os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=2"
-    import jax
-    jax.config.update("jax_enable_x64", True)
-    import numpy as np
-    sys.path.insert(0, sys.argv[1])
-    sys.path.insert(0, os.path.dirname(sys.argv[2]))
+# run in a subprocess with 2 devices (tests/_two_devices.py)
+_TWO_DEVICES = """
     import test_montecarlo as t
-    assert len(jax.devices()) == 2, jax.devices()
     ini, veh = t.make_inputs()
     sc = t.aj.paper_scenario()
     out = {}
@@ -55,8 +43,9 @@ _SUBPROCESS = textwrap.dedent("""
         out.update({f"{tag}_status": b.status, f"{tag}_devices": b.info["devices"],
                     f"{tag}_n_chunks": b.info["n_chunks"]})
         out.update({f"{tag}_m_{k}": v for k, v in b.metrics.items()})
-    np.savez(sys.argv[3], **out)
-""")
+    np.savez(OUT, **out)
+"""
+
 
 
 def make_inputs():
@@ -74,16 +63,9 @@ def make_inputs():
 
 @pytest.fixture(scope="module", autouse=True)
 def two_device_proc(tmp_path_factory):
-    out = tmp_path_factory.mktemp("mc2") / "two.npz"
-    env = dict(os.environ, JAX_PLATFORMS="cpu")
-    env.pop("XLA_FLAGS", None)
-    proc = subprocess.Popen(
-        [sys.executable, "-c", _SUBPROCESS, str(ROOT), __file__, str(out)],
-        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )
-    yield proc, out
-    if proc.poll() is None:
-        proc.kill()
+    run = TwoDeviceRun(_TWO_DEVICES, __file__, tmp_path_factory.mktemp("mc2") / "two.npz")
+    yield run
+    run.kill()
 
 
 @pytest.fixture(scope="module")
@@ -216,14 +198,7 @@ def test_huge_dt_diverges_with_reason_and_summary_is_clean():
 # ----------------------------------------------------------------------------- determinism
 @pytest.fixture(scope="module")
 def subprocess_results(two_device_proc):
-    proc, out = two_device_proc
-    try:
-        _, err = proc.communicate(timeout=300)
-    except subprocess.TimeoutExpired:  # pragma: no cover
-        proc.kill()
-        pytest.fail("2-device subprocess timed out")
-    assert proc.returncode == 0, err[-3000:]
-    return dict(np.load(out))
+    return two_device_proc.results(timeout=300)
 
 
 def test_same_results_across_chunk_sizes(batch, subprocess_results):

@@ -10,13 +10,12 @@ import math
 import os
 import subprocess
 import sys
-import textwrap
-from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from _two_devices import TwoDeviceRun
 
 import auvjax as aj
 from auvjax._config import load_config, to_toml
@@ -38,38 +37,23 @@ TUNING_SET = [
 ]
 
 
-ROOT = Path(__file__).resolve().parents[1]
-
 # The same cost and gradient with the batch split over 2 host devices (shard_map), in a
 # subprocess started with the module's first test so that it compiles in parallel.
-_TWO_DEVICES = textwrap.dedent("""
-    import os, sys
-    os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=2"
-    import jax
-    jax.config.update("jax_enable_x64", True)
-    import numpy as np
-    sys.path.insert(0, sys.argv[1])
-    sys.path.insert(0, os.path.dirname(sys.argv[2]))
+_TWO_DEVICES = """
     import test_tuning as t
-    assert len(jax.devices()) == 2, jax.devices()
     sc = t.load_config(overrides=t.TUNING_SET).scenario
     m = t.CostModel(sc, t.ParamSpace(t.DEFAULT_TUNE), t.OPTS, t.CostWeights())
     batch = t.sample_batch(jax.random.key(1), t.B, sc, t.MC)
     aux, g = m.value_and_grad(m.space.to_theta(sc), batch)
-    np.savez(sys.argv[3], J=aux.J, **{k: v for k, v in g.items()})
-""")
+    np.savez(OUT, J=aux.J, **{k: v for k, v in g.items()})
+"""
 
 
 @pytest.fixture(scope="module", autouse=True)
 def two_device_proc(tmp_path_factory):
-    out = tmp_path_factory.mktemp("tune2") / "two.npz"
-    env = dict(os.environ, JAX_PLATFORMS="cpu")
-    env.pop("XLA_FLAGS", None)
-    proc = subprocess.Popen([sys.executable, "-c", _TWO_DEVICES, str(ROOT), __file__, str(out)],
-                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    yield proc, out
-    if proc.poll() is None:
-        proc.kill()
+    run = TwoDeviceRun(_TWO_DEVICES, __file__, tmp_path_factory.mktemp("tune2") / "two.npz")
+    yield run
+    run.kill()
 
 
 @pytest.fixture(scope="module")
@@ -107,14 +91,7 @@ SETTINGS = [
 
 def test_two_devices_give_the_one_device_gradient(model, sc, batch, two_device_proc):
     """Splitting the batch over 2 devices changes nothing but the summation order."""
-    proc, out = two_device_proc
-    try:
-        _, err = proc.communicate(timeout=600)
-    except subprocess.TimeoutExpired:  # pragma: no cover
-        proc.kill()
-        pytest.fail("2-device subprocess timed out")
-    assert proc.returncode == 0, err[-3000:]
-    two = np.load(out)
+    two = two_device_proc.results()
     aux, g = model.value_and_grad(model.space.to_theta(sc), batch)
     np.testing.assert_allclose(two["J"], aux.J, rtol=1e-12)
     for k, v in g.items():

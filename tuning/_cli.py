@@ -218,12 +218,9 @@ def write_outputs(out_dir, cfg, result, converge_tol=0.1, figures=True) -> dict:
 
 def run(args) -> int:
     """Entry point of ``auvjax tune`` (see :mod:`auvjax._cli_tune`)."""
-    from auvjax._cli_montecarlo import default_cpu_devices, set_cpu_devices
+    from auvjax._cli_montecarlo import apply_cpu_devices
 
-    k = args.cpu_devices if args.cpu_devices is not None else default_cpu_devices()
-    if k < 1:
-        raise ValueError(f"--cpu-devices must be >= 1, got {k}")
-    set_cpu_devices(k)  # before JAX starts: one XLA device per core, a batch split over them
+    apply_cpu_devices(args)  # before JAX starts: a batch is split over the devices
 
     from auvjax._cli import config_from_args
 

@@ -141,13 +141,10 @@ def plant_of_config(cfg):
     """``(plant, plant_errors)`` of the ``[plant]`` section for :class:`CostModel`:
     ``(None, None)`` when every effect is off (each run drives the exact model of its
     sampled vehicle), else the :class:`auvjax.RealisticPlant` and its ``error_*``."""
-    from auvjax import plant_from_config
-    from auvjax._effects import TABLE1
+    from auvjax._effects import plant_errors, plant_from_config
 
     plant = plant_from_config(cfg)
-    if plant is None:
-        return None, None
-    return plant, {k: cfg["plant"][f"error_{k}"] for k in TABLE1}
+    return (None, None) if plant is None else (plant, plant_errors(cfg))
 
 
 def make_optimizer(s: TuneSettings):
