@@ -55,6 +55,8 @@ from ._effects import LateralThruster as LateralThruster
 from ._effects import RealisticPlant as RealisticPlant
 from ._effects import lateral_efficiency as lateral_efficiency
 from ._effects import perturb_vehicle as perturb_vehicle
+from ._effects import plant_of_config as plant_of_config
+from ._effects import plant_of_run as plant_of_run
 from ._effects import saturate as saturate
 from ._scenarios import list_scenarios as list_scenarios
 from ._scenarios import scenario_file as scenario_file

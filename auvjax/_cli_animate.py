@@ -8,10 +8,10 @@ Sources, in order:
     point's ``gains.k0``, not what ran).
 ``--from DIR`` with ``DIR/runs.npz``
     a batch written by ``auvjax montecarlo --out DIR``: it stores the sampled initial
-    states and plants (not trajectories), so the first ``--runs`` of them are re-run with
-    saved trajectories (:func:`auvjax.batch_trajectories`) under the configuration given
-    by ``--scenario/--config/--set`` (``DIR/config.toml`` if present), which must be the
-    one the batch ran.
+    states and each run's plant Table 1 (not trajectories), so the first ``--runs`` of
+    them are re-run with saved trajectories (:func:`auvjax.batch_trajectories`) under
+    the configuration of ``DIR/config.toml`` (which ``montecarlo`` writes; else
+    ``--scenario/--config/--set``), whose ``[plant]`` effects apply too.
 no ``--from``
     simulate the configuration of ``--scenario/--config/--set`` (tip: shorten it with
     ``--set sim.horizon=40``).
@@ -75,7 +75,12 @@ def _from_montecarlo(args, d: _FsPath):
                   else [""] * k)
     opts = dataclasses.replace(cfg.sim, save_every=None)
     se = _save_every(opts.n_steps)
-    traj, _ = batch_trajectories(cfg.scenario, opts, initial, vehicle, save_every=se)
+    # runs.npz holds each run's plant Table 1 (model error included); the other [plant]
+    # effects come from the config
+    from ._effects import plant_from_config
+
+    traj, _ = batch_trajectories(cfg.scenario, opts, initial, vehicle, save_every=se,
+                                 plant=plant_from_config(cfg))
     labels = [f"run {i} {s}".rstrip() for i, s in enumerate(status)]
     jax.block_until_ready(traj)
     return [traj], cfg, labels

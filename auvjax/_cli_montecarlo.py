@@ -1,9 +1,14 @@
 """``auvjax montecarlo``: many closed-loop runs over sampled starts and plants.
 
-Writes ``OUT/runs.npz`` (sampled inputs, per-run metrics, status), ``OUT/summary.json``
-(counts by status, percentiles of every metric over the finished runs, throughput,
-compile time, devices, precision, peak RSS) and ``OUT/figures/`` (spaghetti plot, start
-positions by status, metric CDFs).
+Writes ``OUT/runs.npz`` (sampled inputs, each run's plant Table 1, per-run metrics,
+status), ``OUT/summary.json`` (counts by status, percentiles of every metric over the
+finished runs, throughput, compile time, devices, precision, plant, peak RSS),
+``OUT/config.toml`` (the resolved configuration, which ``auvjax animate --from OUT``
+reads) and ``OUT/figures/`` (spaghetti plot, start positions by status, metric CDFs).
+
+The ``[plant]`` section applies to every run: its effects (current, thrust limits,
+lag, lateral thruster, failure) and its ``error_*`` model error on top of the vehicle
+each run samples from ``[montecarlo]`` (:func:`auvjax.plant_of_run`).
 
 Devices on CPU: one XLA CPU device does not keep both cores of a small machine busy;
 splitting the host into one device per core and sharding the batch over them is
@@ -117,6 +122,7 @@ def run(args) -> int:
     import jax
     import numpy as np
 
+    from ._effects import perturb_vehicle, plant_of_config
     from ._montecarlo import (MC_STATUS, NOT_CONVERGED, TABLE1, batch_trajectories,
                               check_montecarlo, run_batch, sample_runs, summarize)
 
@@ -135,9 +141,16 @@ def run(args) -> int:
     initial, vehicle = sample_runs(jax.random.key(mc["seed"]), mc["n"], sc, mc)
     sample_s = time.perf_counter() - t0
     perturbed = any(mc[f"rel_{e}"] > 0 for e in TABLE1) or mc["rel_all"] > 0
-    batch = run_batch(sc, opts, initial, vehicle if perturbed else None, chunk=mc["chunk"],
+    # [plant]: every run gets its effects; its error_* act on top of the run's vehicle
+    template, errors = plant_of_config(cfg)
+    plant_vehicle = vehicle if perturbed else None
+    plant_kw = dict(plant=template, plant_errors=errors if perturbed else None)
+    batch = run_batch(sc, opts, initial, plant_vehicle, chunk=mc["chunk"],
                       progress=not args.no_progress,
-                      converge_tol=mc["converge_tol"])
+                      converge_tol=mc["converge_tol"], **plant_kw)
+    if template is not None:  # record the Table 1 each run's plant actually had
+        vehicle = perturb_vehicle(vehicle, errors) if perturbed else jax.tree.map(
+            lambda a, p: np.full(np.shape(a), p), vehicle, template.vehicle)
     summary = summarize(batch)
 
     arrays = {f"initial_{f}": np.asarray(v) for f, v in initial._asdict().items()}
@@ -148,6 +161,10 @@ def run(args) -> int:
                   status_names=np.asarray(MC_STATUS), run_index=np.arange(batch.n),
                   seed=np.asarray(mc["seed"]))
     np.savez_compressed(out / "runs.npz", **arrays)
+    from ._cli_simulate import resolved_sections
+    from ._config import to_toml
+
+    (out / "config.toml").write_text(to_toml(resolved_sections(cfg)))
 
     fig_s = 0.0
     if not args.no_figures:
@@ -160,8 +177,8 @@ def run(args) -> int:
         if k_traj:
             se = _save_every(batch.info["n_steps"])
             idx = np.arange(k_traj)
-            traj, _ = batch_trajectories(sc, opts, initial, vehicle if perturbed else None,
-                                         indices=idx, save_every=se)
+            traj, _ = batch_trajectories(sc, opts, initial, plant_vehicle,
+                                         indices=idx, save_every=se, **plant_kw)
             plot_spaghetti(sc.path, traj, batch.status_names[idx], figs / "spaghetti.png",
                            title=f"first {k_traj} of {batch.n} runs")
         plot_starts(sc.path, np.asarray(initial.x), np.asarray(initial.y),

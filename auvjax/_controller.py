@@ -183,7 +183,7 @@ class _Signals(NamedTuple):
     beta_dot: jnp.ndarray
 
 
-def _signals(q: State, cp: ControllerParams, path, mode: str) -> _Signals:
+def _signals(q: State, cp: ControllerParams, path, mode: str, under=None) -> _Signals:
     """Errors (4), LOS (6), target speed (9), forces (16), (26), (29)-(31), and the
     resulting nominal-model rates (1), (2) -- the state-only part of the controller."""
     vp, g, ref = cp.vehicle, cp.gains, cp.reference
@@ -205,7 +205,7 @@ def _signals(q: State, cp: ControllerParams, path, mode: str) -> _Signals:
     tau_v2 = tau_v_full(vp, v_t, beta, r, tau_u, -g.k5 * (beta - ref.beta_d), cos_beta=cos_b,
                         sin_beta=sin_b)
     # (29)-(31): blend, tau_v1 = 0
-    f = blend_factor(u, cp.transition, g.k_u, mode)
+    f = blend_factor(u, cp.transition, g.k_u, mode, under)
     tau_v = (1.0 - f) * tau_v2
     # the nominal closed loop: (1), (2) under these forces, r_dot left out
     x_dot, y_dot, psi_dot = kinematics(q.psi, u, v, r)
@@ -237,7 +237,7 @@ def _los_at(path, k0, L, abs_eps, x, y, eta):
     return los_angle(y_e, look_ahead(p.c_c, k0, L, abs_eps))
 
 
-def yaw_reference(q: State, cp: ControllerParams, path, mode: str):
+def yaw_reference(q: State, cp: ControllerParams, path, mode: str, under=None):
     """The yaw-rate reference ``r_d`` (12) and target speed ``s_dot`` (9) at state q.
 
     Returns ``((r_d, s_dot), (signals, psi_los_dot))``. ``psi_los_dot`` inside (12) is
@@ -246,7 +246,7 @@ def yaw_reference(q: State, cp: ControllerParams, path, mode: str):
     (31) (notes B2).
     """
     g, vp = cp.gains, cp.vehicle
-    sg = _signals(q, cp, path, mode)
+    sg = _signals(q, cp, path, mode, under)
     psi_los_dot = jax.jvp(
         partial(_los_at, path, g.k0, vp.L, cp.abs_eps),
         (q.x, q.y, q.eta),
@@ -263,10 +263,10 @@ class _Rates(NamedTuple):
     a: jnp.ndarray  # dr_d/dr: r_d_dot = r_d_dot_0 + a r_dot
 
 
-def _rates_autodiff(q, cp, path, mode):
+def _rates_autodiff(q, cp, path, mode, under=None):
     """The rates by :func:`jax.linearize` of (12) along the flow: the definition."""
     (r_d, _), lin, (sg, psi_los_dot) = jax.linearize(
-        lambda q_: yaw_reference(q_, cp, path, mode), q, has_aux=True
+        lambda q_: yaw_reference(q_, cp, path, mode, under), q, has_aux=True
     )
     zero = jnp.zeros_like(q.r)
     e_r = State(zero, zero, zero, zero, zero, jnp.ones_like(q.r), zero, zero)
@@ -275,7 +275,7 @@ def _rates_autodiff(q, cp, path, mode):
     return sg, _Rates(r_d, psi_los_dot, s_ddot, b, a)
 
 
-def _rates_analytic(q, cp, path, mode):
+def _rates_analytic(q, cp, path, mode, under=None):
     """The same rates, differentiated by hand (the fast path).
 
     Only one-variable pieces are differentiated by :func:`jax.jvp` (the look-ahead
@@ -296,7 +296,7 @@ def _rates_analytic(q, cp, path, mode):
       - psi_los_dot) - beta_ddot + c' s_dot^2 + c_c s_ddot``.
     """
     vp, g, ref = cp.vehicle, cp.gains, cp.reference
-    sg = _signals(q, cp, path, mode)
+    sg = _signals(q, cp, path, mode, under)
     u, v, r = q.u, q.v, q.r
     e, geo, fl = sg.e, sg.geo, sg.flow
     u_dot, v_dot = fl.u, fl.v
@@ -328,7 +328,8 @@ def _rates_analytic(q, cp, path, mode):
                     - 2.0 * psi_los_dot * (y_e * y_e_dot + Delta * Delta_dot) / N)
 
     # side-slip acceleration (notes A3, B1)
-    f, f_dot = jax.jvp(lambda u_: blend_factor(u_, cp.transition, g.k_u, mode), (u,), (u_dot,))
+    f, f_dot = jax.jvp(lambda u_: blend_factor(u_, cp.transition, g.k_u, mode, under), (u,),
+                       (u_dot,))
     v_t2 = v_t * v_t
     beta_dot_fa = -g.k5 * (sg.beta - ref.beta_d)
     gu = (-vp.m_u * u * r - vp.d_v(v) * v) / vp.m_v  # v_dot with tau_v = 0
@@ -356,7 +357,7 @@ DERIVATIVES = ("analytic", "autodiff")
 
 
 def control(q: State, cp: ControllerParams, path, mode: str = "transition",
-            derivatives: str = "analytic") -> ControlOutput:
+            derivatives: str = "analytic", under=None) -> ControlOutput:
     """Evaluate the complete controller at state ``q``.
 
     Args:
@@ -368,6 +369,9 @@ def control(q: State, cp: ControllerParams, path, mode: str = "transition",
             the law itself (the definition, and the test oracle); ``"analytic"`` (the
             default) uses the hand-derived chain rule, equal to it to round-off (tested)
             and far cheaper to compile and to differentiate.
+        under: optional boolean, may be traced: where true the controller runs
+            under-actuated (f = 1, tau_v = 0) whatever ``mode`` says -- it has been
+            told that the lateral thruster is lost. Equal to ``mode="under"`` there.
 
     Returns:
         A :class:`ControlOutput`. ``tau_r`` is (16) with the exact ``r_d_dot``: the
@@ -375,9 +379,9 @@ def control(q: State, cp: ControllerParams, path, mode: str = "transition",
         ``r_d_dot = (b + a c) / (1 - a)``.
     """
     if derivatives == "analytic":
-        sg, rt = _rates_analytic(q, cp, path, mode)
+        sg, rt = _rates_analytic(q, cp, path, mode, under)
     elif derivatives == "autodiff":
-        sg, rt = _rates_autodiff(q, cp, path, mode)
+        sg, rt = _rates_autodiff(q, cp, path, mode, under)
     else:
         raise ValueError(f"sim.derivatives must be one of {', '.join(DERIVATIVES)}; got {derivatives!r}")
     vp, g, ref = cp.vehicle, cp.gains, cp.reference

@@ -377,6 +377,29 @@ def plant_errors(cfg) -> dict:
     return {k: cfg["plant"][f"error_{k}"] for k in TABLE1}
 
 
+def plant_of_run(template, errors, vehicle):
+    """The plant of one run of a batch: the run's Table 1 ``vehicle`` (e.g. a
+    ``[montecarlo]`` perturbation) with the relative ``errors`` (``[plant] error_*``,
+    a mapping, see :func:`perturb_vehicle`) applied on top, inside the effects of
+    ``template`` (a :class:`RealisticPlant`: current, limits, lag, lateral thruster,
+    failure). With ``template=None``: the exact model ``NominalPlant(vehicle)``.
+    Traceable: used inside ``vmap`` by the Monte Carlo batch and the tuner.
+    """
+    if template is None:
+        from ._plant import NominalPlant
+
+        return NominalPlant(vehicle)
+    return template.replace(vehicle=perturb_vehicle(vehicle, errors or {}))
+
+
+def plant_of_config(cfg):
+    """``(template, errors)`` of the ``[plant]`` section for :func:`plant_of_run`:
+    ``(None, None)`` when every effect is off, else :func:`plant_from_config` and
+    :func:`plant_errors`."""
+    plant = plant_from_config(cfg)
+    return (None, None) if plant is None else (plant, plant_errors(cfg))
+
+
 def plant_from_config(cfg):
     """The plant of a :class:`auvjax.Config`'s ``[plant]`` section, or ``None`` when
     every effect is off (the nominal plant, the paper's perfect world)."""

@@ -10,7 +10,10 @@ padded), so memory stays flat in ``n``.
 
 Model error: each run may have its own plant :class:`auvjax.VehicleParams` (Table 1
 entries perturbed), simulated as ``NominalPlant(perturbed)`` while the controller of
-the scenario keeps the nominal vehicle.
+the scenario keeps the nominal vehicle. A :class:`auvjax.RealisticPlant` template
+(``[plant]``: current, thrust limits, lag, lateral thruster, failure, model error
+``error_*``) may be given too: every run then gets its effects, with the run's vehicle
+and the ``error_*`` applied on top (:func:`auvjax.plant_of_run`).
 
 Randomness: run ``i`` draws everything from ``jax.random.fold_in(key, i)``, so its
 inputs do not depend on ``n``, on the chunk size or on the number of devices.
@@ -51,6 +54,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
 from ._checks import check_options, check_scenario
 from ._config import SCHEMA, ConfigError, _check_value
 from ._controller import State
+from ._effects import plant_of_run
 from ._numerics import wrap_angle
 from ._path import path_point
 from ._plant import NominalPlant
@@ -307,22 +311,33 @@ def _auto_chunk(n: int, ndev: int, max_chunk: int = DEFAULT_MAX_CHUNK) -> int:
     return -(-c // ndev) * ndev
 
 
-def _one_run(sc, ini, veh, opts):
+def _plant(veh, template, errors):
+    """The plant of one run (None: the scenario's exact model)."""
+    if template is None:
+        return None if veh is None else NominalPlant(veh)
+    return template if veh is None else plant_of_run(template, errors, veh)
+
+
+def _one_run(sc, ini, veh, opts, template=None, errors=None):
     sc = sc._replace(initial=ini)
-    sol = simulate(sc, opts, None if veh is None else NominalPlant(veh))
+    sol = simulate(sc, opts, _plant(veh, template, errors))
     o = sol.final_output
     return sol.status, sol.t_end, sol.metrics, (o.x_e, o.y_e, o.psi_e), sol.final
 
 
 @lru_cache(maxsize=16)
 def _batch_program(opts: SimOptions, devices: tuple, with_vehicle: bool):
+    """``fn(sc, plant_ctx, initial[, vehicle])``; ``plant_ctx = (template, errors)``,
+    replicated (``(None, None)``: exact model)."""
     mesh = Mesh(np.asarray(devices), ("batch",))
     if with_vehicle:
-        body = jax.vmap(lambda sc, ini, veh: _one_run(sc, ini, veh, opts), in_axes=(None, 0, 0))
-        specs = (P(), P("batch"), P("batch"))
+        body = jax.vmap(lambda sc, pc, ini, veh: _one_run(sc, ini, veh, opts, *pc),
+                        in_axes=(None, None, 0, 0))
+        specs = (P(), P(), P("batch"), P("batch"))
     else:
-        body = jax.vmap(lambda sc, ini: _one_run(sc, ini, None, opts), in_axes=(None, 0))
-        specs = (P(), P("batch"))
+        body = jax.vmap(lambda sc, pc, ini: _one_run(sc, ini, None, opts, *pc),
+                        in_axes=(None, None, 0))
+        specs = (P(), P(), P("batch"))
     # Independent runs: each device runs its slice, no collective at all; shard_map makes
     # that layout explicit. The core's loop carry starts from constants (step counter,
     # t = 0), which shard_map's varying-axis check would reject in lax.scan; nothing in
@@ -331,21 +346,50 @@ def _batch_program(opts: SimOptions, devices: tuple, with_vehicle: bool):
     return jax.jit(fn), mesh
 
 
+def _plant_context(plant, plant_errors, plant_vehicle, dt, dtype):
+    """Validate the plant arguments of :func:`run_batch` / :func:`batch_trajectories`
+    (before tracing) and return the replicated ``(template, errors)`` in ``dtype``."""
+    from ._effects import RealisticPlant, check_plant, perturb_vehicle
+
+    if plant is None:
+        if plant_errors:
+            raise ValueError("plant_errors: given without a plant template (pass plant=, "
+                             "e.g. auvjax.plant_from_config(cfg))")
+        return None, None
+    if not isinstance(plant, RealisticPlant):
+        raise ValueError(f"plant: expected an auvjax.RealisticPlant template, got "
+                         f"{type(plant).__name__}")
+    errors = {k: float(v) for k, v in (plant_errors or {}).items()}
+    if errors and plant_vehicle is None:
+        raise ValueError("plant_errors: apply to each run's plant_vehicle; without "
+                         "plant_vehicle put the model error in plant.vehicle instead")
+    perturb_vehicle(plant.vehicle, errors)  # names checked before tracing
+    check_plant(plant, dt)
+    return cast(plant, dtype), cast(errors, dtype)
+
+
 def run_batch(scenario: Scenario, options: SimOptions, initial: State,
-              plant_vehicle: Optional[VehicleParams] = None, *, chunk: Optional[int] = None,
+              plant_vehicle: Optional[VehicleParams] = None, *, plant=None,
+              plant_errors: Optional[dict] = None, chunk: Optional[int] = None,
               devices=None, progress: bool = False, converge_tol: float = 0.1) -> BatchResult:
     """Run the closed loop for every initial state (and plant) of a batch.
 
     ``jax.vmap`` of :func:`auvjax.simulate` with ``save_every=None`` inside ``jit``,
     sharded over ``devices`` along the batch axis, chunk by chunk through one compiled
-    executable. The controller always uses ``scenario.vehicle``; run ``i``'s plant is
-    ``NominalPlant(plant_vehicle[i])`` (default: the scenario's vehicle).
+    executable. The controller always uses ``scenario.vehicle``. Run ``i``'s plant is
+    ``NominalPlant(plant_vehicle[i])`` (default: the scenario's vehicle); with a
+    ``plant`` template it is ``plant_of_run(plant, plant_errors, plant_vehicle[i])``,
+    or ``plant`` itself for every run when ``plant_vehicle`` is None.
 
     Args:
         scenario: the nominal scenario; its ``initial`` is ignored.
         options: :class:`auvjax.SimOptions` (``save_every`` is ignored: metrics only).
         initial: :class:`auvjax.State` with leaves of shape ``(n,)``.
         plant_vehicle: optional :class:`auvjax.VehicleParams` with leaves of shape ``(n,)``.
+        plant: optional :class:`auvjax.RealisticPlant` whose effects every run gets
+            (e.g. ``auvjax.plant_from_config(cfg)``, the ``[plant]`` section).
+        plant_errors: ``{Table 1 name: relative error}`` applied on top of each run's
+            ``plant_vehicle`` (``[plant] error_*``; needs ``plant`` and ``plant_vehicle``).
         chunk: runs per compiled call (rounded up to a multiple of the device count);
             default: equal chunks of at most :data:`DEFAULT_MAX_CHUNK`.
         devices: ``None`` (all of ``jax.devices()``), a count, or a list of devices.
@@ -374,6 +418,7 @@ def run_batch(scenario: Scenario, options: SimOptions, initial: State,
         raise ValueError(f"montecarlo.converge_tol must be > 0, got {converge_tol!r}")
     check_scenario(scenario._replace(initial=initial))
     dtype = jnp.dtype(opts.precision) if opts.precision else jnp.dtype(_float())
+    plant_ctx = _plant_context(plant, plant_errors, plant_vehicle, opts.dt, dtype)
     devs = _resolve_devices(devices)
     ndev = len(devs)
     if chunk is None:
@@ -389,7 +434,7 @@ def run_batch(scenario: Scenario, options: SimOptions, initial: State,
     rep_sh = NamedSharding(mesh, P())
     sc = cast(scenario._replace(initial=State(*[0.0] * 8)), dtype)
     if jax.process_count() == 1:
-        sc = jax.device_put(sc, rep_sh)
+        sc, plant_ctx = jax.device_put((sc, plant_ctx), rep_sh)
     host_in = [jax.tree.map(lambda a: np.asarray(a, dtype), initial)]
     if plant_vehicle is not None:
         host_in.append(jax.tree.map(lambda a: np.asarray(a, dtype), plant_vehicle))
@@ -416,7 +461,7 @@ def run_batch(scenario: Scenario, options: SimOptions, initial: State,
         return multihost_utils.process_allgather(tree, tiled=True)
 
     t0 = time.perf_counter()
-    compiled = fn.lower(sc, *chunk_args(0)).compile()
+    compiled = fn.lower(sc, plant_ctx, *chunk_args(0)).compile()
     compile_s = time.perf_counter() - t0
 
     outs = []
@@ -426,9 +471,9 @@ def run_batch(scenario: Scenario, options: SimOptions, initial: State,
 
         bar = tqdm(total=n, unit="run", desc=f"montecarlo ({ndev} dev, chunk {chunk})")
     t0 = time.perf_counter()
-    pending = compiled(sc, *chunk_args(0))
+    pending = compiled(sc, plant_ctx, *chunk_args(0))
     for i in range(n_chunks):
-        nxt = compiled(sc, *chunk_args(i + 1)) if i + 1 < n_chunks else None  # async
+        nxt = compiled(sc, plant_ctx, *chunk_args(i + 1)) if i + 1 < n_chunks else None  # async
         done = fetch(pending)
         lo, hi = i * chunk, min((i + 1) * chunk, n)
         outs.append(jax.tree.map(lambda a: np.asarray(a)[: hi - lo], done))
@@ -449,6 +494,7 @@ def run_batch(scenario: Scenario, options: SimOptions, initial: State,
     far = (np.abs(xe) >= converge_tol) | (np.abs(ye) >= converge_tol) | ~np.isfinite(xe + ye)
     status = np.where(reached & far, NOT_CONVERGED, status).astype(np.int32)
     info = dict(n_steps=n_steps, dt=opts.dt, horizon=opts.horizon, precision=str(dtype),
+                plant="exact" if plant is None else "realistic",
                 devices=ndev, device_kind=str(devs[0].platform), chunk=chunk,
                 n_chunks=n_chunks, compile_s=compile_s, run_s=run_s,
                 converge_tol=float(converge_tol), max_error=opts.max_error, mode=opts.mode)
@@ -518,6 +564,7 @@ def summarize(batch: BatchResult) -> dict:
         "dt": info["dt"],
         "horizon": info["horizon"],
         "mode": info["mode"],
+        "plant": info.get("plant", "exact"),
         "converge_tol": info["converge_tol"],
         "max_error": info["max_error"],
     }
@@ -526,20 +573,21 @@ def summarize(batch: BatchResult) -> dict:
 # --------------------------------------------------------------------------- trajectories
 @lru_cache(maxsize=8)
 def _traj_program(opts: SimOptions, with_vehicle: bool):
-    def one(sc, ini, veh):
-        sol = simulate(sc._replace(initial=ini), opts,
-                       None if veh is None else NominalPlant(veh))
+    def one(sc, pc, ini, veh):
+        sol = simulate(sc._replace(initial=ini), opts, _plant(veh, *pc))
         return sol.trajectory, sol.status
 
     if with_vehicle:
-        return jax.jit(jax.vmap(one, in_axes=(None, 0, 0)))
-    return jax.jit(jax.vmap(lambda sc, ini: one(sc, ini, None), in_axes=(None, 0)))
+        return jax.jit(jax.vmap(one, in_axes=(None, None, 0, 0)))
+    return jax.jit(jax.vmap(lambda sc, pc, ini: one(sc, pc, ini, None), in_axes=(None, None, 0)))
 
 
 def batch_trajectories(scenario: Scenario, options: SimOptions, initial: State,
                        plant_vehicle: Optional[VehicleParams] = None,
-                       indices: Optional[Sequence[int]] = None, save_every: int = 10):
-    """Decimated trajectories of a subset of a batch (for plots).
+                       indices: Optional[Sequence[int]] = None, save_every: int = 10, *,
+                       plant=None, plant_errors: Optional[dict] = None):
+    """Decimated trajectories of a subset of a batch (for plots); the plant arguments
+    are those of :func:`run_batch`.
 
     Returns ``(trajectory, status)``: an :class:`auvjax.Trajectory` of NumPy arrays with
     leaves of shape ``(k, n_steps / save_every + 1)`` and the core status of each run.
@@ -556,7 +604,8 @@ def batch_trajectories(scenario: Scenario, options: SimOptions, initial: State,
     dtype = jnp.dtype(opts.precision) if opts.precision else jnp.dtype(_float())
     sc = cast(scenario._replace(initial=State(*[0.0] * 8)), dtype)
     take = lambda t: jax.tree.map(lambda a: jnp.asarray(np.asarray(a)[idx], dtype), t)
+    plant_ctx = _plant_context(plant, plant_errors, plant_vehicle, opts.dt, dtype)
     fn = _traj_program(opts, plant_vehicle is not None)
-    args = (sc, take(initial)) + (() if plant_vehicle is None else (take(plant_vehicle),))
+    args = (sc, plant_ctx, take(initial)) + (() if plant_vehicle is None else (take(plant_vehicle),))
     traj, status = jax.device_get(fn(*args))
     return traj, np.asarray(status)

@@ -186,14 +186,12 @@ def closed_loop_rhs(t, z, sc: Scenario, plant, mode: str, derivatives: str = "an
     Returns ``(dz, obs)`` where ``obs`` holds the controller's signals at ``z``.
     """
     q, ps = z
-    out = control(q, sc.controller(), sc.path, mode, derivatives)
     # Optional plant hook (issue 5): a plant whose ``told_time`` is not None tells the
     # controller that the lateral thruster is lost; from then on it runs under-actuated
     # (f = 1). NominalPlant has no such attribute: nothing changes for it.
     t_told = getattr(plant, "told_time", None)
-    if t_told is not None and mode != "under":
-        under = control(q, sc.controller(), sc.path, "under", derivatives)
-        out = jax.tree.map(lambda a, b: jnp.where(t >= t_told, a, b), under, out)
+    under = None if t_told is None or mode == "under" else t >= t_told
+    out = control(q, sc.controller(), sc.path, mode, derivatives, under)
     body, ps_dot, tau_act = plant.rhs(t, q, ps, (out.tau_u, out.tau_v, out.tau_r))
     dq = State(*body, out.s_dot, out.eta_dot)
     return (dq, ps_dot), _Obs(t, q, out, tau_act)

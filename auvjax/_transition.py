@@ -41,14 +41,20 @@ def switch_speed(tr: Transition):
     return jnp.sqrt(tr.u1 * tr.u2)
 
 
-def blend_factor(u, tr: Transition, k_u, mode: str):
-    """The weight f of ``tau_v = f tau_v1 + (1 - f) tau_v2`` (31) in a given mode."""
+def blend_factor(u, tr: Transition, k_u, mode: str, under=None):
+    """The weight f of ``tau_v = f tau_v1 + (1 - f) tau_v2`` (31) in a given mode.
+
+    ``under``: optional boolean (may be traced) forcing ``f = 1`` where true -- the
+    controller has been told that its lateral thruster is lost (``RealisticPlant.told``).
+    """
     if mode == "transition":
-        return transition_factor(u, tr, k_u)
-    if mode == "under":
+        f = transition_factor(u, tr, k_u)
+    elif mode == "under":
         return jnp.ones_like(u)
-    if mode == "full":
-        return jnp.zeros_like(u)
-    if mode == "switch":
-        return jnp.where(u >= switch_speed(tr), 1.0, 0.0).astype(jnp.result_type(u))
-    raise ValueError(f"sim.mode must be one of {', '.join(MODES)}; got {mode!r}")
+    elif mode == "full":
+        f = jnp.zeros_like(u)
+    elif mode == "switch":
+        f = jnp.where(u >= switch_speed(tr), 1.0, 0.0).astype(jnp.result_type(u))
+    else:
+        raise ValueError(f"sim.mode must be one of {', '.join(MODES)}; got {mode!r}")
+    return f if under is None else jnp.where(under, jnp.ones_like(f), f)

@@ -181,3 +181,26 @@ def test_analytic_rates_equal_autodiff(mode, path_name):
             x, y = np.asarray(getattr(a, name)), np.asarray(getattr(b, name))
             np.testing.assert_allclose(x, y, rtol=1e-10, atol=1e-10 * max(1.0, np.abs(y).max()),
                                        err_msg=f"{name} ({mode}, {path_name})")
+
+
+@pytest.mark.parametrize("derivatives", ["analytic", "autodiff"])
+def test_under_flag_is_the_under_mode(paper_run, derivatives):
+    """``control(..., under=b)`` (the told-failure hook: one controller evaluation)
+    equals ``mode="under"`` exactly where b is true and the given mode where it is
+    false, for every output, at states in all three regimes (FA, transition, UA)."""
+    q = _states_at(paper_run, SAMPLE_TIMES)
+    b = jnp.asarray([i % 2 == 0 for i in range(len(SAMPLE_TIMES))])
+    ctl = lambda qi, m, u=None: aj.control(qi, SC.controller(), SC.path, m, derivatives, u)
+
+    @jax.jit
+    def outs(q, b):
+        return (jax.vmap(lambda qi, bi: ctl(qi, "transition", bi))(q, b),
+                jax.vmap(lambda qi: ctl(qi, "under"))(q),
+                jax.vmap(lambda qi: ctl(qi, "transition"))(q))
+
+    flagged, under, trans = jax.tree.map(np.asarray, outs(q, b))
+    f = np.asarray(trans.f)
+    assert np.any(f[np.asarray(b)] < 1.0)  # not vacuous: the flag changes something there
+    for name in aj.ControlOutput._fields:
+        got, u, t = (getattr(o, name) for o in (flagged, under, trans))
+        np.testing.assert_array_equal(got, np.where(np.asarray(b), u, t), err_msg=name)

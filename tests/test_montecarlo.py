@@ -252,6 +252,75 @@ def test_diverged_runs_classified_and_excluded(batch):
     assert b.metrics["V2_0"][3] > s["metrics"]["V2_0"]["p100"]
 
 
+# ----------------------------------------------------------------------------- [plant]
+def test_plant_template_reaches_every_run(batch):
+    """With a RealisticPlant template (current, a tau_v limit, N_r +20 %) run i's plant
+    is the template with run i's sampled vehicle and the error on top: the batch's
+    metrics equal single simulate() runs of exactly that plant (float64, 1e-12), and
+    differ from the exact-model batch."""
+    ini, veh, b = batch
+    take = lambda t: jax.tree.map(lambda a: a[:8], t)
+    sc = aj.paper_scenario()
+    template = aj.RealisticPlant(sc.vehicle, current=aj.Current(speed=0.25, direction=1.0),
+                                 tau_max=(math.inf, 60.0, math.inf))
+    errors = {"N_r": 0.2}
+    bp = run_batch(sc, OPTS, take(ini), take(veh), plant=template, plant_errors=errors,
+                   chunk=8, devices=1)
+    assert bp.info["plant"] == "realistic" and summarize(bp)["plant"] == "realistic"
+    assert summarize(b)["plant"] == "exact"
+    for i in (0, 1):
+        one = lambda t: jax.tree.map(lambda a: a[i], t)
+        plant = aj.plant_of_run(template, errors, one(veh))
+        assert float(plant.vehicle.N_r) == pytest.approx(float(veh.N_r[i]) * 1.2, rel=1e-15)
+        sol = aj.simulate(sc._replace(initial=one(ini)), OPTS, plant)
+        assert int(sol.status) == 0
+        for k in ("ise_y_e", "ise_psi_e", "effort_v", "max_abs_tau_v"):
+            np.testing.assert_allclose(bp.metrics[k][i], float(getattr(sol.metrics, k)),
+                                       rtol=1e-12, err_msg=k)
+        np.testing.assert_allclose(bp.metrics["final_y_e"][i], float(sol.final_output.y_e),
+                                   rtol=1e-12, atol=1e-14)
+        assert abs(bp.metrics["ise_y_e"][i] / b.metrics["ise_y_e"][i] - 1.0) > 1e-3
+
+
+def test_plant_arguments_are_checked_before_tracing():
+    sc = aj.paper_scenario()
+    ini = jax.tree.map(lambda a: jnp.full((2,), a), sc.initial)
+    veh = jax.tree.map(lambda a: jnp.full((2,), a), sc.vehicle)
+    with pytest.raises(ValueError, match=r"plant_errors: given without a plant template"):
+        run_batch(sc, OPTS, ini, veh, plant_errors={"N_r": 0.1})
+    with pytest.raises(ValueError, match=r"plant: expected an auvjax\.RealisticPlant"):
+        run_batch(sc, OPTS, ini, veh, plant=aj.NominalPlant(sc.vehicle))
+    tpl = aj.RealisticPlant(sc.vehicle)
+    with pytest.raises(ValueError, match=r"unknown Table 1 entries \['N_rr_'\]"):
+        run_batch(sc, OPTS, ini, veh, plant=tpl, plant_errors={"N_rr_": 0.1})
+    with pytest.raises(ValueError, match=r"plant_errors: apply to each run's plant_vehicle"):
+        run_batch(sc, OPTS, ini, plant=tpl, plant_errors={"N_r": 0.1})
+    with pytest.raises(aj.ConfigError, match=r"plant\.lag_v"):
+        run_batch(sc, OPTS, ini, veh, plant=tpl.replace(lag=(0.0, 0.001, 0.0)))
+
+
+def test_cli_runs_the_plant_section(tmp_path):
+    """`auvjax montecarlo` applies [plant] (a scenario's current and an error_N_r on top of
+    the sampled vehicles), says so in summary.json, records each run's actual plant
+    Table 1 in runs.npz and writes a config.toml that loads back."""
+    from auvjax._cli import main
+
+    ndev = str(len(jax.devices("cpu")))
+    rc = main(["montecarlo", "--scenario", "current", "--cpu-devices", ndev, "--n", "4",
+               "--no-figures", "--no-progress", "--out", str(tmp_path), "--set",
+               "sim.horizon=2.0", "--set", "sim.dt=0.02", "--set", "plant.error_N_r=0.2",
+               "--set", "montecarlo.rel_all=0.1"])
+    assert rc == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["plant"] == "realistic" and summary["n"] == 4
+    cfg = aj.load_config(files=[tmp_path / "config.toml"])
+    assert cfg["plant"]["current_speed"] == 0.3 and cfg["plant"]["error_N_r"] == 0.2
+    with np.load(tmp_path / "runs.npz") as d:
+        ratio = d["plant_N_r"] / aj.VehicleParams().N_r
+    assert np.all((ratio >= 1.2 * 0.9 - 1e-6) & (ratio <= 1.2 * 1.1 + 1e-6))
+    assert np.ptp(ratio) > 0  # the sampled perturbation is there too
+
+
 # ----------------------------------------------------------------------------- validation
 @pytest.mark.parametrize(
     "bad, match",

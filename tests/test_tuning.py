@@ -125,7 +125,7 @@ def test_plant_section_reaches_the_cost(model, sc, batch):
     every effect off the cost is the nominal one; with a current, tanh thrust limits
     and a yaw-damping error it differs, and its gradient still matches central
     differences (float64, 1e-4)."""
-    from tuning._optimize import plant_of_config
+    from auvjax import plant_of_config
 
     assert plant_of_config(load_config(overrides=TUNING_SET)) == (None, None)
     theta = model.space.to_theta(sc)

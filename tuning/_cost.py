@@ -42,7 +42,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from auvjax import NominalPlant, SimOptions, cast, perturb_vehicle, simulate
+from auvjax import SimOptions, cast, perturb_vehicle, plant_of_run, simulate
 
 from ._sampling import Batch
 
@@ -110,16 +110,6 @@ def _summary(t: RunTerms, w: CostWeights, bad_grad) -> CostAux:
     J = jnp.sum(jnp.where(t.ok, t.J, w.penalty)) / n
     return CostAux(J, mean_ok(t.tracking), mean_ok(t.effort), mean_ok(t.ise_x_e),
                    mean_ok(t.ise_y_e), mean_ok(t.ise_psi_e), 1.0 - n_ok / n, bad_grad)
-
-
-def plant_of_run(template, errors, veh):
-    """The plant of one run: the batch's vehicle ``veh`` (the ``[montecarlo]``
-    perturbation) with the ``[plant]`` relative errors applied on top, inside the
-    ``[plant]`` effects of ``template`` (a :class:`auvjax.RealisticPlant`); the exact
-    model ``NominalPlant(veh)`` when ``template`` is None."""
-    if template is None:
-        return NominalPlant(veh)
-    return template.replace(vehicle=perturb_vehicle(veh, errors))
 
 
 def _run(theta, ini, veh, ctx, weights, space, options) -> RunTerms:
@@ -215,7 +205,7 @@ class CostModel:
             :class:`auvjax.RealisticPlant` whose effects (current, limits, lag, lateral
             thruster, failure) every run gets, e.g. ``auvjax.plant_from_config(cfg)``.
             Its ``vehicle`` is replaced per run by the sampled one with
-            ``plant_errors`` applied (:func:`plant_of_run`).
+            ``plant_errors`` applied (:func:`auvjax.plant_of_run`).
         plant_errors: ``{Table 1 name: relative error}`` of the plant (``[plant]
             error_*``); ``None``: none.
         devices: the JAX devices a batch is split over (default: all of

@@ -32,14 +32,14 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from auvjax import SimOptions
+from auvjax import SimOptions, plant_of_config
 from auvjax._config import ConfigError
 
 from ._cost import GRADIENTS, CostModel, CostWeights
 from ._params import ParamSpace, parse_tune
 from ._sampling import batch_sampler, sample_batch
 
-__all__ = ["TuneSettings", "settings_from_config", "TuneResult", "tune", "plant_of_config"]
+__all__ = ["TuneSettings", "settings_from_config", "TuneResult", "tune"]
 
 CHECKPOINT = os.path.join("checkpoint", "state.npz")
 
@@ -135,16 +135,6 @@ def settings_from_config(cfg, steps=None, batch=None, seed=None, tune=None) -> T
     except ValueError as exc:
         raise ConfigError(str(exc).replace("sim.", "tuning.")) from None
     return s
-
-
-def plant_of_config(cfg):
-    """``(plant, plant_errors)`` of the ``[plant]`` section for :class:`CostModel`:
-    ``(None, None)`` when every effect is off (each run drives the exact model of its
-    sampled vehicle), else the :class:`auvjax.RealisticPlant` and its ``error_*``."""
-    from auvjax._effects import plant_errors, plant_from_config
-
-    plant = plant_from_config(cfg)
-    return (None, None) if plant is None else (plant, plant_errors(cfg))
 
 
 def make_optimizer(s: TuneSettings):
