@@ -3,7 +3,9 @@
 Part ``grad`` -- cost of the gradient of the batch cost J(θ) (7 gains) relative to the
 forward pass, and peak memory, for forward mode (``jax.jacfwd``) and reverse mode
 (``jax.grad`` through the ``lax.scan``) with and without ``jax.checkpoint`` per RK4
-step. Each configuration runs in its own subprocess so that its peak RSS is its own.
+step. Each gradient mode runs in its own subprocess (so that its peak RSS is its own),
+where the forward pass and the gradient are timed alternately and the median of the
+per-pair ratios is quoted: the machine's speed drifts by up to 1.5x within a process.
 The target case is B = 256 over the 150 s paper horizon at dt = 0.01 s; where that
 is too slow on a shared 2-core machine, pass a smaller ``--batch``/``--horizon``: the
 times and the (no-checkpoint) residual memory scale with B x steps, and the script
@@ -16,16 +18,18 @@ vmapped batch, and (c) random search (Gaussian around the paper gains in log spa
 same population size), each for the same wall-clock budget after compilation. Prints
 the best training cost and its held-out cost against wall time.
 
-Measured on the shared 2-vCPU machine (2026-12-13, float64, analytic rates). The
-forward pass alone varied 3.4-5.0 s from one process to the next, so only ratios
-measured within one process are quoted (logs in ``results/``):
+Part ``flops`` -- XLA's cost analysis of one vector-field evaluation, its JVP (1 and
+7 tangents) and its VJP: the arithmetic floor of each gradient mode.
 
-* grad, B = 256, 150 s, dt = 0.01, 1 device: forward-mode gradient 4.0x, 4.9x, 5.3x,
-  6.0x the forward pass (four processes), 0.74-0.77 GiB; reverse with jax.checkpoint
-  5.6x, 6.6x, 1.26 GiB. 2 devices: forward pass 2.6 s, forward mode 14.1 s (5.4x),
-  reverse 15.5 s (6.0x). Before auvjax._partials (commit 1659b7a, same script and
-  session): forward mode 4.7x, 4.7x, 5.6x; reverse 11.1x, 1.49 GiB. Target <= 4x:
-  missed. Reverse without checkpoint (old measurement, B = 16, 20 s): ~47 kB per
+Measured on the shared 2-vCPU machine (float64, analytic rates; logs in ``results/``):
+
+* grad, B = 256, 150 s, dt = 0.01 (2026-12-13, forward pass and gradient timed
+  alternately, median of 5 per-pair ratios): 1 device, forward pass 3.71 s,
+  forward mode 20.7 s (5.9x, pairs 3.8-6.0x), 0.79 GiB; reverse with checkpoint
+  26.9 s (7.5x, 7.1-8.0x), 1.35 GiB. 2 devices: forward pass 1.99 s, forward mode
+  12.9 s (6.5x), reverse 14.3 s (7.2x). Target <= 4x: missed; ``flops`` shows the
+  derivative's own arithmetic is above it (JVP in 7 directions 7.35x the vector
+  field's FLOPs, VJP 5.5x). Reverse without checkpoint (B = 16, 20 s): ~47 kB per
   trajectory-step, far beyond RAM at B = 256, 150 s.
 * compare, budget 120 s each, B = 16 x 60 s training batch, held-out 64 (paper gains:
   1350), 2 devices for all three: Adam 616 held-out at 120 s (561 at 60 s); CMA-ES
@@ -36,6 +40,7 @@ measured within one process are quoted (logs in ``results/``):
 Usage::
 
     PYTHONPATH=. python benchmarks/bench_tuning.py grad --batch 256 --horizon 150
+    PYTHONPATH=. python benchmarks/bench_tuning.py flops
     PYTHONPATH=. python benchmarks/bench_tuning.py grad --batch 16 --horizon 20
     PYTHONPATH=. python benchmarks/bench_tuning.py compare --budget 120
 """
@@ -70,39 +75,55 @@ def _rss_gib():
 
 
 def one_config(mode, B, horizon, dt, precision, reps, devices=1):
-    """Run in a subprocess: compile + time one mode; print a JSON line."""
+    """Run in a subprocess: compile the forward pass and the gradient ``mode``, then
+    time them alternately (value, gradient, value, ...) so that both see the same
+    machine state; print a JSON line with the median of the per-pair ratios."""
     jax, aj, CostModel, CostWeights, ParamSpace, DEFAULT_TUNE, sample_batch = _setup(devices)
     assert len(jax.devices()) == devices, jax.devices()
     sc = aj.paper_scenario()
-    grad_mode = "forward" if mode in ("value", "jacfwd") else "reverse"
+    grad_mode = "forward" if mode == "jacfwd" else "reverse"
     opts = aj.SimOptions(dt=dt, horizon=horizon, save_every=None, precision=precision,
                          checkpoint=(mode == "grad_remat"))
     m = CostModel(sc, ParamSpace(DEFAULT_TUNE), opts, CostWeights(), gradient=grad_mode)
     th = m.space.to_theta(sc)
     batch = sample_batch(jax.random.key(0), B, sc, None)
+    fv = lambda: m.value(th, batch)  # noqa: E731
+    fg = lambda: m.value_and_grad(th, batch)  # noqa: E731
     rss0 = _rss_gib()
-    f = (lambda: m.value(th, batch)) if mode == "value" else (lambda: m.value_and_grad(th, batch))
     t = time.perf_counter()
-    jax.block_until_ready(f())
-    compile_s = time.perf_counter() - t
-    ts = []
-    for _ in range(reps):
+    jax.block_until_ready(fv())
+    compile_v = time.perf_counter() - t
+    rss_v = _rss_gib()
+    t = time.perf_counter()
+    jax.block_until_ready(fg())
+    compile_g = time.perf_counter() - t
+
+    def timed(f):
         t = time.perf_counter()
         jax.block_until_ready(f())
-        ts.append(time.perf_counter() - t)
+        return time.perf_counter() - t
+
+    tv, tg = [], []
+    for _ in range(reps):
+        tv.append(timed(fv))
+        tg.append(timed(fg))
+    med = lambda x: sorted(x)[len(x) // 2]  # noqa: E731
+    ratios = [g / v for g, v in zip(tg, tv)]
     print(json.dumps(dict(mode=mode, B=B, horizon=horizon, dt=dt, precision=precision,
-                          devices=devices, compile_plus_first_s=compile_s,
-                          run_s=sorted(ts)[len(ts) // 2], runs_s=ts,
-                          rss_before_gib=rss0, peak_rss_gib=_rss_gib())))
+                          devices=devices, compile_value_s=compile_v,
+                          compile_grad_s=compile_g, value_s=med(tv), grad_s=med(tg),
+                          ratio=med(ratios), ratios=ratios, value_runs_s=tv, grad_runs_s=tg,
+                          rss_before_gib=rss0, rss_value_gib=rss_v,
+                          peak_rss_gib=_rss_gib())))
 
 
 def bench_grad(a):
-    modes = a.modes.split(",")
     res = {}
-    for mode in modes:
+    for mode in a.modes.split(","):
         cmd = [sys.executable, __file__, "_one", mode, str(a.batch), str(a.horizon), str(a.dt),
                a.precision, str(a.reps), str(a.devices)]
-        print(f"... {mode} (B={a.batch}, {a.horizon} s, dt={a.dt})", flush=True)
+        print(f"... forward pass and {mode} (B={a.batch}, {a.horizon} s, dt={a.dt}, "
+              f"{a.devices} device(s), {a.reps} alternating pairs)", flush=True)
         t = time.perf_counter()
         out = subprocess.run(cmd, capture_output=True, text=True, timeout=a.timeout)
         line = [l for l in out.stdout.splitlines() if l.startswith("{")]
@@ -111,23 +132,77 @@ def bench_grad(a):
             continue
         r = json.loads(line[-1])
         res[mode] = r
-        print(f"    compile+first {r['compile_plus_first_s']:.1f} s, run {r['run_s']:.3f} s, "
-              f"peak RSS {r['peak_rss_gib']:.2f} GiB", flush=True)
-    if "value" not in res:
-        return
-    fwd = res["value"]["run_s"]
+        print(f"    compile {r['compile_value_s']:.1f} s + {r['compile_grad_s']:.1f} s; "
+              f"ratios {', '.join(f'{x:.2f}' for x in r['ratios'])}", flush=True)
     steps = round(a.horizon / a.dt)
     scale = (256 * 15000) / (a.batch * steps)
     print(f"\nB={a.batch}, {a.horizon} s at dt={a.dt} ({steps} steps), {a.precision}, "
-          f"{a.devices} device(s), median of {a.reps}:")
-    print(f"{'mode':12s} {'run [s]':>9s} {'x forward':>9s} {'peak RSS':>9s}   "
-          f"extrapolated to B=256, 150 s, dt=0.01 (x{scale:.3g})")
+          f"{a.devices} device(s); medians of {a.reps} alternating forward/gradient pairs:")
+    print(f"{'mode':11s} {'forward [s]':>11s} {'gradient [s]':>12s} {'ratio':>6s} "
+          f"{'range':>11s} {'peak RSS':>9s}   extrapolated to B=256, 150 s, dt=0.01 (x{scale:.3g})")
     for mode, r in res.items():
-        extra = r["peak_rss_gib"] - res["value"]["peak_rss_gib"]
-        print(f"{mode:12s} {r['run_s']:9.3f} {r['run_s'] / fwd:9.2f} "
-              f"{r['peak_rss_gib']:8.2f}G   time ~{r['run_s'] * scale:8.1f} s"
+        extra = r["peak_rss_gib"] - r["rss_value_gib"]
+        print(f"{mode:11s} {r['value_s']:11.3f} {r['grad_s']:12.3f} {r['ratio']:6.2f} "
+              f"{min(r['ratios']):5.2f}-{max(r['ratios']):<5.2f} {r['peak_rss_gib']:8.2f}G   "
+              f"gradient ~{r['grad_s'] * scale:8.1f} s"
               + (f", memory above forward ~{extra * scale:.2f} GiB (if linear in B x steps)"
                  if mode == "grad" else ""))
+
+
+def bench_flops(a):
+    """XLA's cost analysis of one closed-loop vector-field evaluation (per trajectory):
+    the primal, its JVP with 1 and with 7 tangent directions (state and gains, as inside
+    ``jacfwd`` of the scan) and its VJP -- the arithmetic floor of each gradient mode,
+    independent of timing noise."""
+    jax, aj, *_ = _setup(1)
+    import jax.numpy as jnp
+
+    from auvjax._path import curvature_derivatives, path_point
+    from auvjax._simulate import closed_loop_rhs
+
+    sc = aj.paper_scenario()
+    plant = aj.NominalPlant(sc.vehicle)
+    B = 256
+    q = jax.tree.map(lambda x: jnp.full((B,), x, jnp.float64), sc.initial)
+    th = {k: jnp.log(jnp.float64(getattr(sc.gains, k))) for k in sc.gains._fields}
+
+    def rhs(q, th):
+        g = sc.gains._replace(**{k: jnp.exp(v) for k, v in th.items()})
+        return closed_loop_rhs(0.0, (q, ()), sc._replace(gains=g), plant, "transition")[0]
+
+    def jvp(q, th, dq, dth):
+        return jax.jvp(rhs, (q, th), (dq, dth))
+
+    def vjp(q, th, ct):
+        return jax.vjp(rhs, q, th)[1](ct)
+
+    def geo(e):
+        p = path_point(sc.path, e)
+        return (p.x, p.y, p.c_c, p.sigma, p.cos_F, p.sin_F) + tuple(
+            curvature_derivatives(sc.path, e))
+
+    def cost(f, *args):
+        c = jax.jit(f).lower(*args).compile().cost_analysis()
+        return c["flops"] / B, c.get("transcendentals", 0.0) / B
+
+    t7 = lambda x: jnp.broadcast_to(x[..., None], x.shape + (7,))  # noqa: E731
+    rows = [
+        ("vector field", cost(jax.vmap(rhs, in_axes=(0, None)), q, th)),
+        ("JVP, 1 tangent", cost(jax.vmap(jvp, in_axes=(0, None, 0, None)), q, th, q, th)),
+        ("JVP, 7 tangents", cost(jax.vmap(jax.vmap(jvp, in_axes=(None, None, -1, 0)),
+                                          in_axes=(0, None, 0, None)),
+                                 q, th, jax.tree.map(t7, q),
+                                 {k: jnp.ones(7) for k in th})),
+        ("VJP", cost(jax.vmap(vjp, in_axes=(0, None, 0)), q, th, (q, ()))),
+        ("path geometry", cost(jax.vmap(geo), q.eta)),
+        ("path geometry JVP", cost(jax.vmap(lambda e: jax.jvp(geo, (e,), (jnp.ones_like(e),))),
+                                   q.eta)),
+    ]
+    f0, t0 = rows[0][1]
+    print(f"per trajectory and vector-field evaluation (XLA cost analysis, float64, B={B}):")
+    print(f"{'':18s} {'FLOPs':>8s} {'x primal':>8s} {'transc.':>8s} {'x primal':>8s}")
+    for name, (f, t) in rows:
+        print(f"{name:18s} {f:8.0f} {f / f0:8.2f} {t:8.1f} {t / t0:8.2f}")
 
 
 def bench_compare(a):
@@ -253,11 +328,15 @@ def main(argv=None):
     g.add_argument("--horizon", type=float, default=150.0)
     g.add_argument("--dt", type=float, default=0.01)
     g.add_argument("--precision", default="float64")
-    g.add_argument("--reps", type=int, default=3, help="timed runs (median reported)")
+    g.add_argument("--reps", type=int, default=5,
+                   help="alternating forward/gradient pairs (median ratio reported)")
     g.add_argument("--devices", type=int, default=1,
                    help="host CPU devices the batch is split over (forward and gradient alike)")
-    g.add_argument("--modes", default="value,jacfwd,grad_remat,grad")
+    g.add_argument("--modes", default="jacfwd,grad_remat",
+                   help="gradient modes: jacfwd, grad_remat (reverse, checkpoint per step), "
+                        "grad (reverse, no checkpoint: small problems only)")
     g.add_argument("--timeout", type=float, default=1800)
+    sub.add_parser("flops", help="cost analysis of the vector field and its derivatives")
     c = sub.add_parser("compare")
     c.add_argument("--budget", type=float, default=120.0, help="seconds per optimiser")
     c.add_argument("--batch", type=int, default=16)
@@ -272,7 +351,7 @@ def main(argv=None):
                    help="host CPU devices (default: one per core, as the tune CLI)")
     a = p.parse_args(argv)
     os.environ.setdefault("MPLBACKEND", "Agg")
-    (bench_grad if a.what == "grad" else bench_compare)(a)
+    {"grad": bench_grad, "flops": bench_flops, "compare": bench_compare}[a.what](a)
 
 
 if __name__ == "__main__":
