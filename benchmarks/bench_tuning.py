@@ -31,11 +31,12 @@ Measured on the shared 2-vCPU machine (float64, analytic rates; logs in ``result
   derivative's own arithmetic is above it (JVP in 7 directions 7.35x the vector
   field's FLOPs, VJP 5.5x). Reverse without checkpoint (B = 16, 20 s): ~47 kB per
   trajectory-step, far beyond RAM at B = 256, 150 s.
-* compare, budget 120 s each, B = 16 x 60 s training batch, held-out 64 (paper gains:
-  1350), 2 devices for all three: Adam 616 held-out at 120 s (561 at 60 s); CMA-ES
-  621 (train 406 within 24 s: it fits the fixed batch harder); random search 930. Adam
-  reaches CMA-ES's final held-out cost at 28 s (23 % of the budget). All on 1 device:
-  45 s (38 %; Adam 155 iterations, CMA-ES 189). Before auvjax._partials, 1 device: 81 s.
+* compare, budget 120 s each, B = 16 x 60 s training batch, held-out 64, 2 devices for
+  all three, Adam = the tuner's optimiser (``--adam tuner``): Adam reaches CMA-ES's
+  final held-out cost at 22 % of the budget (seed 0), never (seed 1: it ends 0.13 %
+  above) and at 35 % (seed 2); with a constant step 23 %, never, 37 %. Target <= 1/3:
+  one seed in three. Logs ``results/tuning_compare_2dev_seed*``; seed 0, constant:
+  ``results/tuning_compare_2dev.log`` (1 device: ``tuning_compare_1dev.log``, 38 %).
 
 Usage::
 
@@ -246,8 +247,26 @@ def bench_compare(a):
         log.append((time.perf_counter() - t0, best_f, best_x.copy()))
 
     logs = {}
-    # (a) Adam on the gradient of the same training batch
-    tx = optax.chain(optax.clip_by_global_norm(1e3), optax.adam(a.lr))
+    # (a) Adam on the gradient of the same training batch. "tuner": the tuner's own
+    # optimiser (tuning._optimize.make_optimizer: clipping, Adam, cosine decay to
+    # lr_final), its number of steps sized to the budget from the measured step time, as
+    # a user would pick `auvjax tune --steps`; "constant": Adam at a fixed step size.
+    if a.adam == "tuner":
+        import dataclasses
+
+        from tuning._optimize import make_optimizer, settings_from_config
+
+        t = time.perf_counter()
+        for _ in range(3):
+            jax.block_until_ready(m.value_and_grad(th0, train))
+        steps = max(1, int(a.budget / ((time.perf_counter() - t) / 3)))
+        s = dataclasses.replace(settings_from_config(aj.load_config()), steps=steps,
+                                learning_rate=a.lr)
+        tx = make_optimizer(s)
+        print(f"adam: the tuner's optimiser, {steps} steps sized to the budget "
+              f"(lr {s.learning_rate} -> {s.learning_rate * s.lr_final:.3g})")
+    else:
+        tx = optax.chain(optax.clip_by_global_norm(1e3), optax.adam(a.lr))
     th, st = dict(th0), tx.init(th0)
     log, t0 = [], time.perf_counter()
     best_x, best_f = x0.copy(), float("inf")
@@ -346,6 +365,9 @@ def main(argv=None):
     c.add_argument("--popsize", type=int, default=10)
     c.add_argument("--sigma", type=float, default=0.3, help="log-space step (CMA, random)")
     c.add_argument("--lr", type=float, default=0.05)
+    c.add_argument("--adam", choices=("tuner", "constant"), default="tuner",
+                   help="Adam with the tuner's cosine schedule (steps sized to the budget) "
+                        "or at a constant step size")
     c.add_argument("--seed", type=int, default=0)
     c.add_argument("--devices", type=int, default=None,
                    help="host CPU devices (default: one per core, as the tune CLI)")
