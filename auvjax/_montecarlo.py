@@ -54,7 +54,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
 from ._checks import check_options, check_scenario
 from ._config import SCHEMA, ConfigError, _check_value
 from ._controller import State
-from ._effects import plant_of_run
+from ._effects import plant_context, plant_of_run
 from ._numerics import wrap_angle
 from ._path import path_point
 from ._plant import NominalPlant
@@ -311,25 +311,32 @@ def _auto_chunk(n: int, ndev: int, max_chunk: int = DEFAULT_MAX_CHUNK) -> int:
     return -(-c // ndev) * ndev
 
 
-def _plant(veh, template, errors):
-    """The plant of one run (None: the scenario's exact model)."""
-    if template is None:
-        return None if veh is None else NominalPlant(veh)
-    return template if veh is None else plant_of_run(template, errors, veh)
-
-
 def _one_run(sc, ini, veh, opts, template=None, errors=None):
     sc = sc._replace(initial=ini)
-    sol = simulate(sc, opts, _plant(veh, template, errors))
+    sol = simulate(sc, opts, plant_of_run(template, errors, veh))
     o = sol.final_output
     return sol.status, sol.t_end, sol.metrics, (o.x_e, o.y_e, o.psi_e), sol.final
+
+
+def shard_runs(fn, devices, in_specs):
+    """``fn`` with the leading (run) axis of its outputs, and of the inputs whose spec
+    is ``P("batch")``, split over ``devices``; returns ``(sharded fn, mesh)``.
+
+    Independent runs: each device runs its slice, no collective at all; ``shard_map``
+    makes that layout explicit. The core's loop carry starts from constants (step
+    counter, t = 0), which shard_map's varying-axis check would reject in ``lax.scan``;
+    nothing in the body communicates, so the check is off. Shared by the Monte Carlo
+    batch and the tuner's cost.
+    """
+    mesh = Mesh(np.asarray(devices), ("batch",))
+    return jax.shard_map(fn, mesh=mesh, in_specs=in_specs, out_specs=P("batch"),
+                         check_vma=False), mesh
 
 
 @lru_cache(maxsize=16)
 def _batch_program(opts: SimOptions, devices: tuple, with_vehicle: bool):
     """``fn(sc, plant_ctx, initial[, vehicle])``; ``plant_ctx = (template, errors)``,
     replicated (``(None, None)``: exact model)."""
-    mesh = Mesh(np.asarray(devices), ("batch",))
     if with_vehicle:
         body = jax.vmap(lambda sc, pc, ini, veh: _one_run(sc, ini, veh, opts, *pc),
                         in_axes=(None, None, 0, 0))
@@ -338,34 +345,8 @@ def _batch_program(opts: SimOptions, devices: tuple, with_vehicle: bool):
         body = jax.vmap(lambda sc, pc, ini: _one_run(sc, ini, None, opts, *pc),
                         in_axes=(None, None, 0))
         specs = (P(), P(), P("batch"))
-    # Independent runs: each device runs its slice, no collective at all; shard_map makes
-    # that layout explicit. The core's loop carry starts from constants (step counter,
-    # t = 0), which shard_map's varying-axis check would reject in lax.scan; nothing in
-    # the body communicates, so the check is off.
-    fn = jax.shard_map(body, mesh=mesh, in_specs=specs, out_specs=P("batch"), check_vma=False)
+    fn, mesh = shard_runs(body, devices, specs)
     return jax.jit(fn), mesh
-
-
-def _plant_context(plant, plant_errors, plant_vehicle, dt, dtype):
-    """Validate the plant arguments of :func:`run_batch` / :func:`batch_trajectories`
-    (before tracing) and return the replicated ``(template, errors)`` in ``dtype``."""
-    from ._effects import RealisticPlant, check_plant, perturb_vehicle
-
-    if plant is None:
-        if plant_errors:
-            raise ValueError("plant_errors: given without a plant template (pass plant=, "
-                             "e.g. auvjax.plant_from_config(cfg))")
-        return None, None
-    if not isinstance(plant, RealisticPlant):
-        raise ValueError(f"plant: expected an auvjax.RealisticPlant template, got "
-                         f"{type(plant).__name__}")
-    errors = {k: float(v) for k, v in (plant_errors or {}).items()}
-    if errors and plant_vehicle is None:
-        raise ValueError("plant_errors: apply to each run's plant_vehicle; without "
-                         "plant_vehicle put the model error in plant.vehicle instead")
-    perturb_vehicle(plant.vehicle, errors)  # names checked before tracing
-    check_plant(plant, dt)
-    return cast(plant, dtype), cast(errors, dtype)
 
 
 def run_batch(scenario: Scenario, options: SimOptions, initial: State,
@@ -418,7 +399,7 @@ def run_batch(scenario: Scenario, options: SimOptions, initial: State,
         raise ValueError(f"montecarlo.converge_tol must be > 0, got {converge_tol!r}")
     check_scenario(scenario._replace(initial=initial))
     dtype = jnp.dtype(opts.precision) if opts.precision else jnp.dtype(_float())
-    plant_ctx = _plant_context(plant, plant_errors, plant_vehicle, opts.dt, dtype)
+    plant_ctx = plant_context(plant, plant_errors, plant_vehicle is not None, opts.dt, dtype)
     devs = _resolve_devices(devices)
     ndev = len(devs)
     if chunk is None:
@@ -574,7 +555,7 @@ def summarize(batch: BatchResult) -> dict:
 @lru_cache(maxsize=8)
 def _traj_program(opts: SimOptions, with_vehicle: bool):
     def one(sc, pc, ini, veh):
-        sol = simulate(sc._replace(initial=ini), opts, _plant(veh, *pc))
+        sol = simulate(sc._replace(initial=ini), opts, plant_of_run(*pc, veh))
         return sol.trajectory, sol.status
 
     if with_vehicle:
@@ -604,7 +585,7 @@ def batch_trajectories(scenario: Scenario, options: SimOptions, initial: State,
     dtype = jnp.dtype(opts.precision) if opts.precision else jnp.dtype(_float())
     sc = cast(scenario._replace(initial=State(*[0.0] * 8)), dtype)
     take = lambda t: jax.tree.map(lambda a: jnp.asarray(np.asarray(a)[idx], dtype), t)
-    plant_ctx = _plant_context(plant, plant_errors, plant_vehicle, opts.dt, dtype)
+    plant_ctx = plant_context(plant, plant_errors, plant_vehicle is not None, opts.dt, dtype)
     fn = _traj_program(opts, plant_vehicle is not None)
     args = (sc, plant_ctx, take(initial)) + (() if plant_vehicle is None else (take(plant_vehicle),))
     traj, status = jax.device_get(fn(*args))

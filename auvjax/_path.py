@@ -207,12 +207,12 @@ def _curvature_derivatives(path, eta):
     """``(dc_c/ds, d^2 c_c/ds^2)`` [1/m^2, 1/m^3] at ``eta``, by autodiff of ``c_c``."""
     eta = jnp.asarray(eta, dtype=jnp.result_type(eta, float))
 
-    def dc_ds(e):
-        pp, dc = jax.jvp(lambda e_: _path_point(path, e_).c_c, (e,), (jnp.ones_like(e),))
-        return dc / _path_point(path, e).sigma
+    def dc_ds(e):  # (dc_c/ds, sigma) at e: one evaluation of the geometry
+        p, dp = jax.jvp(lambda e_: _path_point(path, e_), (e,), (jnp.ones_like(e),))
+        return dp.c_c / p.sigma, p.sigma
 
-    d1, d2 = jax.jvp(dc_ds, (eta,), (jnp.ones_like(eta),))
-    return d1, d2 / _path_point(path, eta).sigma
+    d1, d2, sigma = jax.jvp(dc_ds, (eta,), (jnp.ones_like(eta),), has_aux=True)
+    return d1, d2 / sigma
 
 
 # Both are pointwise in eta: their derivatives (the closed loop's, and the tuning

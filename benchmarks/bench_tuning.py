@@ -28,8 +28,8 @@ Measured on the shared 2-vCPU machine (float64, analytic rates; logs in ``result
   forward mode 20.7 s (5.9x, pairs 3.8-6.0x), 0.79 GiB; reverse with checkpoint
   26.9 s (7.5x, 7.1-8.0x), 1.35 GiB. 2 devices: forward pass 1.99 s, forward mode
   12.9 s (6.5x), reverse 14.3 s (7.2x). Target <= 4x: missed; ``flops`` shows the
-  derivative's own arithmetic is above it (JVP in 7 directions 7.35x the vector
-  field's FLOPs, VJP 5.5x). Reverse without checkpoint (B = 16, 20 s): ~47 kB per
+  derivative's own arithmetic is above it (JVP in 7 directions 7.4x the vector
+  field's FLOPs, VJP 5.2x). Reverse without checkpoint (B = 16, 20 s): ~47 kB per
   trajectory-step, far beyond RAM at B = 256, 150 s.
 * compare, budget 120 s each, B = 16 x 60 s training batch, held-out 64, 2 devices for
   all three, Adam = the tuner's optimiser (``--adam tuner``): Adam reaches CMA-ES's

@@ -148,6 +148,10 @@ def test_plant_section_reaches_the_cost(model, sc, batch):
     with pytest.raises(ValueError, match="N_rr_typo"):
         CostModel(sc, model.space, OPTS, CostWeights(), plant=plant,
                   plant_errors={"N_rr_typo": 0.1})
+    # errors without a plant template were ignored before; now refused (the one check
+    # the Monte Carlo batch uses too)
+    with pytest.raises(ValueError, match="plant_errors: given without a plant template"):
+        CostModel(sc, model.space, OPTS, CostWeights(), plant_errors={"N_r": 0.1})
 
 
 def _state(**kw):

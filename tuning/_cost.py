@@ -42,7 +42,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from auvjax import SimOptions, cast, perturb_vehicle, plant_of_run, simulate
+from auvjax import SimOptions, cast, plant_of_run, simulate
+from auvjax._effects import plant_context
 
 from ._sampling import Batch
 
@@ -150,13 +151,11 @@ def _sharded(fn, devices: tuple):
     """
     if len(devices) == 1:
         return fn
-    from jax.sharding import Mesh, PartitionSpec as P
+    from jax.sharding import PartitionSpec as P
 
-    mesh = Mesh(np.asarray(devices), ("batch",))
-    # the scan carry starts from constants, which the varying-axis check rejects; nothing
-    # in the body communicates (as in auvjax._montecarlo)
-    return jax.shard_map(fn, mesh=mesh, in_specs=(P(), P("batch"), P(), P()),
-                         out_specs=P("batch"), check_vma=False)
+    from auvjax._montecarlo import shard_runs
+
+    return shard_runs(fn, devices, (P(), P("batch"), P(), P()))[0]
 
 
 def _mean_grad(grads, t: RunTerms):
@@ -232,11 +231,10 @@ class CostModel:
         self.options = dataclasses.replace(options, save_every=None)
         dtype = jnp.float64 if options.precision == "float64" else jnp.result_type(float)
         self.plant = plant
-        errors = {k: float(v) for k, v in (plant_errors or {}).items()}
-        self.plant_errors = errors
-        perturb_vehicle(base.vehicle, errors)  # validates the names before tracing
-        self._ctx = (cast(base, dtype), None if plant is None else cast(plant, dtype),
-                     cast(errors, dtype))
+        self.plant_errors = {k: float(v) for k, v in (plant_errors or {}).items()}
+        # every run has its own sampled vehicle; checked before tracing
+        template, errors = plant_context(plant, self.plant_errors, True, options.dt, dtype)
+        self._ctx = (cast(base, dtype), template, errors)
         self._weights = cast(self.weights, dtype)
 
     def _programs(self, batch: Batch):
