@@ -5,10 +5,11 @@ from __future__ import annotations
 import math
 from typing import Any, NamedTuple
 
-from ._controller import ControllerParams, Gains, Reference, State
 from ._path import Polynomial
+from ._state import State
 from ._transition import Transition
 from ._vehicle import VehicleParams
+from .controllers.paper_laws import ControllerParams, Gains, Reference
 
 __all__ = ["Scenario", "paper_initial_state", "paper_scenario"]
 
@@ -42,8 +43,9 @@ class Scenario(NamedTuple):
 
     def controller(self) -> ControllerParams:
         """The :class:`ControllerParams` of this scenario."""
-        return ControllerParams(self.vehicle, self.gains, self.transition, self.reference,
-                                self.abs_eps)
+        return ControllerParams(vehicle=self.vehicle, gains=self.gains,
+                                transition=self.transition, reference=self.reference,
+                                abs_eps=self.abs_eps)
 
 
 def paper_scenario() -> Scenario:

@@ -1,117 +1,38 @@
 """Fixed-step RK4 over the exact closed-loop ODE, scanned with ``lax.scan`` under jit.
 
-The controller is evaluated in every RK4 stage, so the integrator sees the true
-closed-loop vector field, not a zero-order hold. A run that diverges is flagged and
-frozen at its last valid state -- its outputs never contain NaN -- with a reason:
-
-=================  =========================================================
-``ok``             the run reached the horizon
-``non_finite``     a state became NaN or infinite
-``error_bound``    ``|x_e|`` or ``|y_e|`` exceeded ``SimOptions.max_error``
-``u_nonpositive``  the surge speed reached ``u <= 0`` (the laws assume u > 0)
-``stiff_step``     ``dt (k2 + |y_e| v_t) > 2.8``: beyond RK4's stability limit
-=================  =========================================================
+The controller (any :class:`auvjax.Controller`) is evaluated in every RK4 stage, so the
+integrator sees the true closed-loop vector field, not a zero-order hold; its own state
+is integrated with the vehicle's and the plant's. A run that diverges is flagged and
+frozen at its last valid state -- its outputs never contain NaN -- with a reason from
+:data:`auvjax.STATUS` (the table is in :mod:`auvjax._status`).
 """
 
 from __future__ import annotations
 
-import dataclasses
 from functools import partial
 from typing import Any, NamedTuple, Optional
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
-from ._checks import RK4_STABILITY, check_options, check_scenario, check_stiffness
-from ._controller import ControlOutput, State, control
-from ._plant import NominalPlant
+from ._checks import check_scenario
+from ._options import SimOptions, cast, check_options, run_dtype
 from ._scenario import Scenario
+from ._state import State
+from ._status import RK4_STABILITY, STATUS
+from .controllers.base import Controller, ControllerOutput
+from .controllers.paper import PaperController
+from .plants.base import Plant
+from .plants.nominal import NominalPlant
 
 __all__ = [
-    "SimOptions",
-    "Trajectory",
     "Metrics",
     "Solution",
-    "STATUS",
     "simulate",
     "closed_loop_rhs",
-    "cast",
+    "default_controller",
+    "check_controller",
 ]
-
-STATUS = ("ok", "non_finite", "error_bound", "u_nonpositive", "stiff_step")
-
-
-@dataclasses.dataclass(frozen=True)
-class SimOptions:
-    """Static options of a run (hashable; changing them recompiles).
-
-    Attributes:
-        dt: RK4 step [s].
-        horizon: simulated time [s]; must be a whole number of steps.
-        save_every: store every n-th step in :attr:`Solution.trajectory`; ``None``
-            stores nothing (only :class:`Metrics`), for batches and gradients.
-        mode: ``"transition"`` (default), ``"under"``, ``"full"`` or ``"switch"``.
-        precision: ``"float32"``, ``"float64"`` or ``None`` (JAX's default float).
-        max_error: bound on ``|x_e|, |y_e|`` [m] beyond which a run is diverged.
-        checkpoint: rematerialise each step in reverse mode (``jax.checkpoint``),
-            trading compute for memory in gradients.
-        derivatives: ``"analytic"`` (default, the hand-derived rates) or
-            ``"autodiff"`` (``jax.linearize`` of the laws, the definition): equal to
-            round-off, the first compiles and differentiates much faster.
-    """
-
-    dt: float = 0.01
-    horizon: float = 150.0
-    save_every: Optional[int] = 10
-    mode: str = "transition"
-    precision: Optional[str] = None
-    max_error: float = 1000.0
-    checkpoint: bool = False
-    derivatives: str = "analytic"
-
-    @property
-    def n_steps(self) -> int:
-        """Number of RK4 steps, ``horizon / dt`` (validated: a whole number)."""
-        return check_options(self)
-
-
-class Trajectory(NamedTuple):
-    """Saved samples of a run (leading axis: time). SI units, radians.
-
-    The names of issue #2's list, plus the rates of the controller's internal signals
-    and the forces actually applied by the plant (``*_act``).
-    """
-
-    t: Any
-    x: Any
-    y: Any
-    psi: Any
-    u: Any
-    v: Any
-    r: Any
-    s: Any
-    eta: Any
-    x_e: Any
-    y_e: Any
-    psi_e: Any
-    psi_los: Any
-    beta: Any
-    s_dot: Any
-    r_d: Any
-    tau_u: Any
-    tau_v: Any
-    tau_r: Any
-    f: Any
-    V2: Any
-    psi_los_dot: Any
-    beta_dot: Any
-    r_d_dot: Any
-    s_ddot: Any
-    V2_dot: Any
-    tau_u_act: Any
-    tau_v_act: Any
-    tau_r_act: Any
 
 
 class Metrics(NamedTuple):
@@ -120,7 +41,8 @@ class Metrics(NamedTuple):
     ``ise_*``/``iae_*``: integrals of squared/absolute errors; ``effort_*``: integral
     of the squared commanded force/torque; ``max_abs_*``: peaks; ``max_dV2``: largest
     increase of V2 between consecutive steps (<= 0 for a run where V2 never rises);
-    ``V2_0``: V2 at t = 0; ``max_dtau_v``: largest ``|tau_v(t+dt) - tau_v(t)| / dt``
+    ``V2_0``: V2 at t = 0 (``V2`` is the controller's Lyapunov function
+    :attr:`auvjax.ControllerOutput.V`, (13) for the paper's law); ``max_dtau_v``: largest ``|tau_v(t+dt) - tau_v(t)| / dt``
     [N/s]; ``t_settle``: time after which ``|y_e| < 0.1 m`` for the rest of the run.
     A diverged run stops accumulating at its divergence.
     """
@@ -148,20 +70,25 @@ class Solution(NamedTuple):
     """Result of :func:`simulate`.
 
     Attributes:
-        trajectory: saved :class:`Trajectory` (None if ``save_every is None``).
+        trajectory: saved samples, stacked over time (None if ``save_every is None``):
+            what the controller records (:meth:`auvjax.Controller.record`), an
+            :class:`auvjax.Trajectory` for the paper's controller.
         final: last valid :class:`State` (frozen at divergence).
-        final_output: the :class:`ControlOutput` at ``final``.
+        final_output: the controller's signals at ``final`` (an
+            :class:`auvjax.ControlOutput` for the paper's controller).
         status: int index into :data:`STATUS` (0 = ok).
         t_end: time reached: the horizon, or the time of divergence [s].
         metrics: :class:`Metrics`.
+        controller_state: the controller's own state at ``final`` (``()`` if none).
     """
 
-    trajectory: Optional[Trajectory]
+    trajectory: Optional[Any]
     final: State
-    final_output: ControlOutput
+    final_output: Any
     status: Any
     t_end: Any
     metrics: Metrics
+    controller_state: Any = ()
 
     @property
     def diverged(self):
@@ -176,25 +103,25 @@ class Solution(NamedTuple):
 class _Obs(NamedTuple):
     t: Any
     q: State
-    out: ControlOutput
+    out: ControllerOutput
     tau_act: Any
 
 
-def closed_loop_rhs(t, z, sc: Scenario, plant, mode: str, derivatives: str = "analytic"):
-    """The closed-loop vector field ``dz/dt`` at ``z = (q, plant_state)``.
+def closed_loop_rhs(t, z, sc: Scenario, plant: Plant, controller: Controller, params=None):
+    """The closed-loop vector field ``dz/dt`` at ``z = (q, plant_state, controller_state)``.
 
-    Returns ``(dz, obs)`` where ``obs`` holds the controller's signals at ``z``.
+    ``params``: the controller's parameters (default ``controller.default_params(sc)``).
+    Returns ``(dz, obs)`` where ``obs`` holds the controller's output at ``z``.
     """
-    q, ps = z
-    # Optional plant hook (issue 5): a plant whose ``told_time`` is not None tells the
-    # controller that the lateral thruster is lost; from then on it runs under-actuated
-    # (f = 1). NominalPlant has no such attribute: nothing changes for it.
-    t_told = getattr(plant, "told_time", None)
-    under = None if t_told is None or mode == "under" else t >= t_told
-    out = control(q, sc.controller(), sc.path, mode, derivatives, under)
+    q, ps, cs = z
+    if params is None:
+        params = controller.default_params(sc)
+    out = controller(t, q, cs, sc.path, params, lateral_lost=plant.lateral_lost(t))
     body, ps_dot, tau_act = plant.rhs(t, q, ps, (out.tau_u, out.tau_v, out.tau_r))
-    dq = State(*body, out.s_dot, out.eta_dot)
-    return (dq, ps_dot), _Obs(t, q, out, tau_act)
+    x_dot, y_dot, psi_dot, u_dot, v_dot, r_dot = body
+    dq = State(x=x_dot, y=y_dot, psi=psi_dot, u=u_dot, v=v_dot, r=r_dot, s=out.s_dot,
+               eta=out.eta_dot)
+    return (dq, ps_dot, out.state_dot), _Obs(t, q, out, tau_act)
 
 
 def _axpy(a, x, y):
@@ -238,44 +165,44 @@ def _all_finite(tree):
     return jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in leaves]))
 
 
-def _metric_inputs(out: ControlOutput):
+def _metric_inputs(out: ControllerOutput):
     """The controller signals that the metrics and checks read (the rest of the
     output is only computed where it is saved)."""
-    return (out.x_e, out.y_e, out.psi_e, out.beta, out.tau_u, out.tau_v, out.tau_r, out.V2,
-            out.v_t)
+    return (out.x_e, out.y_e, out.psi_e, out.beta, out.tau_u, out.tau_v, out.tau_r, out.V,
+            out.rate)
 
 
 def _init_metrics(obs: _Obs) -> Metrics:
-    zero = jnp.zeros_like(obs.out.V2)
-    return Metrics(*([zero] * 13), zero, obs.out.V2, zero, zero)
+    zero = jnp.zeros_like(obs.out.V)
+    return Metrics(**{k: zero for k in Metrics._fields})._replace(V2_0=obs.out.V)
 
 
 def _accumulate(m: Metrics, o: _Obs, prev, dt, valid) -> Metrics:
     out = o.out
     sq = lambda a: a * a
     new = Metrics(
-        m.ise_x_e + dt * sq(out.x_e),
-        m.ise_y_e + dt * sq(out.y_e),
-        m.ise_psi_e + dt * sq(out.psi_e),
-        m.iae_x_e + dt * jnp.abs(out.x_e),
-        m.iae_y_e + dt * jnp.abs(out.y_e),
-        m.iae_psi_e + dt * jnp.abs(out.psi_e),
-        m.effort_u + dt * sq(out.tau_u),
-        m.effort_v + dt * sq(out.tau_v),
-        m.effort_r + dt * sq(out.tau_r),
-        jnp.maximum(m.max_abs_beta, jnp.abs(out.beta)),
-        jnp.maximum(m.max_abs_tau_u, jnp.abs(out.tau_u)),
-        jnp.maximum(m.max_abs_tau_v, jnp.abs(out.tau_v)),
-        jnp.maximum(m.max_abs_tau_r, jnp.abs(out.tau_r)),
-        jnp.maximum(m.max_dV2, out.V2 - prev[0]),
-        m.V2_0,
-        jnp.maximum(m.max_dtau_v, jnp.abs(out.tau_v - prev[1]) / dt),
-        jnp.where(jnp.abs(out.y_e) >= 0.1, o.t + dt, m.t_settle),
+        ise_x_e=m.ise_x_e + dt * sq(out.x_e),
+        ise_y_e=m.ise_y_e + dt * sq(out.y_e),
+        ise_psi_e=m.ise_psi_e + dt * sq(out.psi_e),
+        iae_x_e=m.iae_x_e + dt * jnp.abs(out.x_e),
+        iae_y_e=m.iae_y_e + dt * jnp.abs(out.y_e),
+        iae_psi_e=m.iae_psi_e + dt * jnp.abs(out.psi_e),
+        effort_u=m.effort_u + dt * sq(out.tau_u),
+        effort_v=m.effort_v + dt * sq(out.tau_v),
+        effort_r=m.effort_r + dt * sq(out.tau_r),
+        max_abs_beta=jnp.maximum(m.max_abs_beta, jnp.abs(out.beta)),
+        max_abs_tau_u=jnp.maximum(m.max_abs_tau_u, jnp.abs(out.tau_u)),
+        max_abs_tau_v=jnp.maximum(m.max_abs_tau_v, jnp.abs(out.tau_v)),
+        max_abs_tau_r=jnp.maximum(m.max_abs_tau_r, jnp.abs(out.tau_r)),
+        max_dV2=jnp.maximum(m.max_dV2, out.V - prev[0]),
+        V2_0=m.V2_0,
+        max_dtau_v=jnp.maximum(m.max_dtau_v, jnp.abs(out.tau_v - prev[1]) / dt),
+        t_settle=jnp.where(jnp.abs(out.y_e) >= 0.1, o.t + dt, m.t_settle),
     )
     return _where(valid, new, m)
 
 
-def _step(carry: _Carry, rhs, sc, dt, max_error, z_safe):
+def _step(carry: _Carry, rhs, dt, max_error, z_safe):
     ok = carry.status == 0
     z_in = _where(ok, carry.z, z_safe)  # double where: never step a diverged state
     z_new, obs = _rk4(rhs, carry.t, z_in, dt)
@@ -285,7 +212,7 @@ def _step(carry: _Carry, rhs, sc, dt, max_error, z_safe):
             ~_all_finite((z_new, _metric_inputs(out))),
             (jnp.abs(out.x_e) > max_error) | (jnp.abs(out.y_e) > max_error),
             z_new[0].u <= 0,
-            dt * (sc.gains.k2 + jnp.abs(out.y_e) * out.v_t) > RK4_STABILITY,
+            dt * out.rate > RK4_STABILITY,
         ],
         [1, 2, 3, 4],
         0,
@@ -299,30 +226,23 @@ def _step(carry: _Carry, rhs, sc, dt, max_error, z_safe):
         t=jnp.where(valid, (carry.k + 1).astype(dt.dtype) * dt, carry.t),
         status=jnp.where(ok, reason, carry.status),
         metrics=metrics,
-        prev=_where(valid, (out.V2, out.tau_v), carry.prev),
+        prev=_where(valid, (out.V, out.tau_v), carry.prev),
     )
     return new, obs
 
 
-def _trajectory(o: _Obs) -> Trajectory:
-    q, out, (tu, tv, tr) = o.q, o.out, o.tau_act
-    return Trajectory(
-        o.t, q.x, q.y, q.psi, q.u, q.v, q.r, q.s, q.eta, out.x_e, out.y_e, out.psi_e,
-        out.psi_los, out.beta, out.s_dot, out.r_d, out.tau_u, out.tau_v, out.tau_r, out.f,
-        out.V2, out.psi_los_dot, out.beta_dot, out.r_d_dot, out.s_ddot, out.V2_dot, tu, tv, tr,
-    )
-
-
-@partial(jax.jit, static_argnames=("n_steps", "save_every", "mode", "checkpoint", "derivatives"))
-def _solve(sc, plant, dt, max_error, *, n_steps, save_every, mode, checkpoint, derivatives):
+@partial(jax.jit, static_argnames=("n_steps", "save_every", "controller", "checkpoint"))
+def _solve(sc, plant, params, dt, max_error, *, n_steps, save_every, controller, checkpoint):
+    if params is None:
+        params = controller.default_params(sc)
     q0 = sc.initial
-    z0 = (q0, plant.init(q0))
+    z0 = (q0, plant.init(q0), controller.init(q0, params))
     t0 = jnp.zeros_like(dt)
-    rhs = partial(closed_loop_rhs, sc=sc, plant=plant, mode=mode, derivatives=derivatives)
+    rhs = partial(closed_loop_rhs, sc=sc, plant=plant, controller=controller, params=params)
     _, obs0 = rhs(t0, z0)
     carry = _Carry(z0, jnp.int32(0), t0, jnp.int32(0), _init_metrics(obs0),
-                   (obs0.out.V2, obs0.out.tau_v))
-    step = partial(_step, rhs=rhs, sc=sc, dt=dt, max_error=max_error, z_safe=z0)
+                   (obs0.out.V, obs0.out.tau_v))
+    step = partial(_step, rhs=rhs, dt=dt, max_error=max_error, z_safe=z0)
     if checkpoint:
         step = jax.checkpoint(step, prevent_cse=False)
 
@@ -343,42 +263,61 @@ def _solve(sc, plant, dt, max_error, *, n_steps, save_every, mode, checkpoint, d
         carry, zs = jax.lax.scan(chunk, carry, None, length=n_steps // save_every)
         zs = jax.tree.map(lambda a, b: jnp.concatenate([a[None], b]), z0, zs)
         ts = jnp.arange(n_steps // save_every + 1).astype(dt.dtype) * (save_every * dt)
-        obs = jax.vmap(lambda t, z: rhs(t, z)[1])(ts, zs)
-        traj = _trajectory(obs)
+
+        def sample(t, z):
+            o = rhs(t, z)[1]
+            return controller.record(o.t, o.q, o.out, o.tau_act)
+
+        traj = jax.vmap(sample)(ts, zs)
     _, final_obs = rhs(carry.t, carry.z)  # z is valid
-    return Solution(traj, carry.z[0], final_obs.out, carry.status, carry.t, carry.metrics)
+    return Solution(trajectory=traj, final=carry.z[0], final_output=final_obs.out.signals,
+                    status=carry.status, t_end=carry.t, metrics=carry.metrics,
+                    controller_state=carry.z[2])
 
 
-def cast(tree, dtype):
-    """Cast every numeric leaf of ``tree`` (Python numbers included) to ``dtype``.
-
-    Integer leaves become floats too, so that a user's ``Gains(k2=10)`` can be
-    differentiated; booleans are left alone.
-    """
-
-    def f(x):
-        if isinstance(x, (bool, np.bool_)):
-            return x
-        arr = jnp.asarray(x)
-        if jnp.issubdtype(arr.dtype, jnp.number):
-            return arr.astype(dtype)
-        return arr
-
-    return jax.tree.map(f, tree)
+def default_controller(options: SimOptions) -> PaperController:
+    """The controller of a run given none: the paper's, in ``options.mode`` with
+    ``options.derivatives``."""
+    return PaperController.from_options(options)
 
 
-def simulate(scenario: Scenario, options: SimOptions = SimOptions(), plant=None) -> Solution:
+def check_controller(controller, options):
+    """Refuse what is not an :class:`auvjax.Controller`, and ``SimOptions.mode`` /
+    ``derivatives`` (which configure the default controller only) next to a controller
+    that does not match them, rather than ignore them."""
+    if not isinstance(controller, Controller):
+        raise ValueError(f"controller: expected an auvjax.Controller, got "
+                         f"{type(controller).__name__}")
+    default = SimOptions()
+    if (options.mode, options.derivatives) == (default.mode, default.derivatives):
+        return
+    if controller != default_controller(options):
+        raise ValueError(
+            f"sim.mode = {options.mode!r} / sim.derivatives = {options.derivatives!r} "
+            f"configure the default paper controller, but controller = {controller!r} was "
+            "given: set them on the controller (e.g. PaperController(mode=...))")
+
+
+def simulate(scenario: Scenario, options: SimOptions = SimOptions(), plant=None,
+             controller: Optional[Controller] = None, params=None) -> Solution:
     """Run the closed loop of ``scenario`` for ``options.horizon`` seconds.
 
-    Pure and traceable: ``jax.vmap`` over any leaves of ``scenario`` (or of ``plant``)
-    batches runs, ``jax.grad`` differentiates the metrics. Concrete inputs are
+    Pure and traceable: ``jax.vmap`` over any leaves of ``scenario``, ``plant`` or
+    ``params`` batches runs, ``jax.grad`` differentiates the metrics. Concrete inputs are
     validated first (``ValueError`` naming the field).
 
     Args:
         scenario: the :class:`Scenario` (default: the paper's, Sec. 4).
-        options: :class:`SimOptions` (dt, horizon, saving, mode, precision).
-        plant: the simulated vehicle, default ``NominalPlant(scenario.vehicle)``: the
-            exact model in the loop, as in the paper.
+        options: :class:`SimOptions` (dt, horizon, saving, precision; mode and
+            derivatives of the default controller).
+        plant: the simulated vehicle, any :class:`auvjax.Plant`; default
+            ``NominalPlant(scenario.vehicle)``: the exact model in the loop, as in the
+            paper.
+        controller: any :class:`auvjax.Controller`; default the paper's,
+            ``PaperController(options.mode, options.derivatives)``.
+        params: the controller's parameter pytree; default
+            ``controller.default_params(scenario)`` (for the paper's controller: the
+            scenario's vehicle, gains, transition, references).
 
     Returns:
         A :class:`Solution`.
@@ -391,13 +330,20 @@ def simulate(scenario: Scenario, options: SimOptions = SimOptions(), plant=None)
     """
     n_steps = check_options(options)
     check_scenario(scenario)
-    dtype = jnp.dtype(options.precision) if options.precision else jnp.result_type(float)
-    check_stiffness(scenario, options.dt)
+    dtype = run_dtype(options.precision)
+    if controller is None:
+        controller = default_controller(options)
+    else:
+        check_controller(controller, options)
     if plant is None:
         plant = NominalPlant(scenario.vehicle)
-    sc, plant = cast(scenario, dtype), cast(plant, dtype)
+    elif not isinstance(plant, Plant):
+        raise ValueError(f"plant: expected an auvjax.Plant, got {type(plant).__name__}")
+    controller.check(scenario, controller.default_params(scenario) if params is None else params,
+                     options)
+    sc, plant, params = cast(scenario, dtype), cast(plant, dtype), cast(params, dtype)
     return _solve(
-        sc, plant, jnp.asarray(options.dt, dtype), jnp.asarray(options.max_error, dtype),
-        n_steps=n_steps, save_every=options.save_every, mode=options.mode,
-        checkpoint=options.checkpoint, derivatives=options.derivatives,
+        sc, plant, params, jnp.asarray(options.dt, dtype), jnp.asarray(options.max_error, dtype),
+        n_steps=n_steps, save_every=options.save_every, controller=controller,
+        checkpoint=options.checkpoint,
     )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import jax.numpy as jnp
@@ -9,7 +10,8 @@ import jax.numpy as jnp
 from ._numerics import sat
 from ._partials import by_partials
 
-__all__ = ["Transition", "MODES", "transition_factor", "blend_factor", "switch_speed"]
+__all__ = ["Transition", "MODES", "transition_factor", "blend_factor", "switch_speed",
+           "transition_speeds"]
 
 #: Controller modes. ``transition``: the paper's smooth blend (29)-(31);
 #: ``under``: f = 1, tau_v = 0 (Sec. 3.3); ``full``: f = 0 (Sec. 3.4);
@@ -39,6 +41,19 @@ def transition_factor(u, tr: Transition, k_u):
 def switch_speed(tr: Transition):
     """Threshold of the ``switch`` mode: ``sqrt(u1 u2)`` [m/s], where f(u) = 1/2."""
     return jnp.sqrt(tr.u1 * tr.u2)
+
+
+def transition_speeds(u1: float, u2: float, k_u: float) -> tuple[float, float]:
+    """Surge speeds where the transition factor (29) leaves 0 and reaches 1 [m/s].
+
+    ``sat`` in (29) clips at ``k_u (u^2 - u1 u2) / (u (u2 - u1)) = -1`` and ``+1``, i.e.
+    at the positive roots of ``k_u u^2 +- (u2 - u1) u - k_u u1 u2 = 0``:
+    ``u = (-+(u2 - u1) + sqrt((u2 - u1)^2 + 4 k_u^2 u1 u2)) / (2 k_u)``. For k_u = 1
+    these are u1 and u2; for k_u = 0.5, u1 = 0.5, u2 = 1.5: sqrt(1.75) -+ 1.
+    """
+    d = u2 - u1
+    root = math.sqrt(d * d + 4.0 * k_u * k_u * u1 * u2)
+    return (root - d) / (2.0 * k_u), (root + d) / (2.0 * k_u)
 
 
 def blend_factor(u, tr: Transition, k_u, mode: str, under=None):

@@ -6,7 +6,7 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 
-__all__ = ["VehicleParams", "kinematics", "body_accelerations"]
+__all__ = ["VehicleParams", "TABLE1", "kinematics", "body_accelerations"]
 
 
 class VehicleParams(NamedTuple):
@@ -23,7 +23,7 @@ class VehicleParams(NamedTuple):
             by the paper (notes B3); default 2 m.
 
     The derived quantities of (3) are properties. Condition (20), ``m_u < m_v``, is
-    checked by :func:`auvjax.check_vehicle`, not here, so that the tuple stays a plain
+    checked by :func:`auvjax.check_scenario`, not here, so that the tuple stays a plain
     pytree that JAX can rebuild with tracers.
     """
 
@@ -72,6 +72,11 @@ class VehicleParams(NamedTuple):
     def d_r(self, r):
         """Yaw damping ``-N_r - N_{|r|r}|r|`` [kg m^2/s], (3)."""
         return -self.N_r - self.N_rr * jnp.abs(r)
+
+
+#: The Table 1 entries: every field but ``L`` (the controller's look-ahead length, not a
+#: hydrodynamic parameter). Model errors and Monte Carlo uncertainty perturb these.
+TABLE1 = tuple(f for f in VehicleParams._fields if f != "L")
 
 
 def kinematics(psi, u, v, r):

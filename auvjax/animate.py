@@ -2,7 +2,7 @@
 
 One frame shows, for every run:
 
-* the vehicle as a hull polygon (:func:`auvjax._plots._hull`) at ``(x, y)`` rotated by
+* the vehicle as a hull polygon (:func:`auvjax.plots.hull`) at ``(x, y)`` rotated by
   ``psi`` (1), drawn larger than the true length ``L`` so that it is visible at the
   path's scale (the factor is stated in the legend);
 * the virtual target ``P = p(eta)`` (Sec. 2, notes B8) and the LOS point
@@ -23,7 +23,18 @@ import math
 from pathlib import Path as _FsPath
 from typing import Optional, Sequence
 
+import jax
+import jax.numpy as jnp
 import numpy as np
+from matplotlib.animation import FuncAnimation, PillowWriter
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import Polygon, Rectangle
+
+from ._guidance import look_ahead
+from ._path import path_point
+from .controllers.paper import Trajectory
+from .plots import hull
 
 __all__ = ["animate_runs", "frame_indices", "guidance_points", "load_trajectory",
            "DEFAULT_FPS", "DEFAULT_MAX_FRAMES"]
@@ -45,8 +56,6 @@ def load_trajectory(path):
     Returns an :class:`auvjax.Trajectory` of NumPy arrays. ``ValueError`` if a field is
     missing.
     """
-    from ._simulate import Trajectory
-
     with np.load(path) as data:
         missing = [k for k in Trajectory._fields if k not in data.files]
         if missing:
@@ -65,11 +74,6 @@ def guidance_points(scenario, eta):
         ``(P, los)``, two arrays of shape ``eta.shape + (2,)``: ``P = p(eta)`` and
         ``P + Delta (cos psi_F, sin psi_F)`` with ``Delta = 2L - L sat(k0 |c_c|)`` (6).
     """
-    import jax
-    import jax.numpy as jnp
-
-    from ._guidance import look_ahead
-    from ._path import path_point
 
     eta = np.asarray(eta, dtype=float)
     flat = jnp.asarray(eta.reshape(-1))
@@ -101,9 +105,6 @@ def frame_indices(n: int, every: Optional[int] = None,
 
 
 def _path_xy(scenario, etas, n=600):
-    import jax
-    import jax.numpy as jnp
-
     lo = min(float(np.min(e)) for e in etas)
     hi = max(float(np.max(e)) for e in etas)
     pad = 0.05 * max(hi - lo, 1.0)
@@ -150,12 +151,6 @@ def animate_runs(trajectories: Sequence, scenario, out, fps: int = DEFAULT_FPS,
         ``{"path", "frames", "fps", "every", "hull_scale", "runs", "size"}``
         (``size`` = (width, height) in pixels).
     """
-    from matplotlib.animation import FuncAnimation, PillowWriter
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-    from matplotlib.patches import Polygon
-
-    from ._plots import _hull
 
     out = _FsPath(out)
     if out.suffix.lower() != ".gif":
@@ -182,7 +177,7 @@ def animate_runs(trajectories: Sequence, scenario, out, fps: int = DEFAULT_FPS,
     extent = max(np.ptp(allx), np.ptp(ally), 1e-6)
     Ld = float(hull_length) if hull_length is not None else max(L, 0.06 * extent)
     scale = Ld / L
-    hull = _hull(Ld)
+    hull_xy = hull(Ld)
     k = len(runs)
     many = k > 8
     colors = [f"C{i % 10}" for i in range(k)]
@@ -209,7 +204,7 @@ def animate_runs(trajectories: Sequence, scenario, out, fps: int = DEFAULT_FPS,
         lab = None if many else (labels[i] if labels else (f"run {i}" if k > 1 else "vehicle path"))
         trails.append(ax.plot([], [], color=colors[i], lw=1.0 if many else 1.4,
                               alpha=0.6 if many else 1.0, label=lab)[0])
-        hp = Polygon(hull, closed=True, fc=colors[i] if k > 1 else "C1", ec="k", lw=0.5,
+        hp = Polygon(hull_xy, closed=True, fc=colors[i] if k > 1 else "C1", ec="k", lw=0.5,
                      zorder=5, label=(f"hull, drawn {scale:.3g}x true L = {L:g} m"
                                       if i == 0 else None))
         ax.add_patch(hp)
@@ -232,7 +227,6 @@ def animate_runs(trajectories: Sequence, scenario, out, fps: int = DEFAULT_FPS,
     ftraces = [axf.plot([], [], color=colors[i], lw=1.0)[0] for i in range(k)]
     cursor = axf.axvline(t[0], color="k", lw=0.7)
     # gauge: a bar in the top-right corner of the map, filled to f of the first run
-    from matplotlib.patches import Rectangle
 
     gx, gy, gw, gh = 0.50, 0.957, 0.22, 0.022  # figure coordinates
     fig.add_artist(Rectangle((gx, gy), gw, gh, transform=fig.transFigure, fc="white", ec="k",
@@ -249,7 +243,7 @@ def animate_runs(trajectories: Sequence, scenario, out, fps: int = DEFAULT_FPS,
         for r in range(k):
             trails[r].set_data(X[r, :i + 1], Y[r, :i + 1])
             c, s = math.cos(PSI[r, i]), math.sin(PSI[r, i])
-            hulls[r].set_xy(hull @ np.array([[c, s], [-s, c]]) + [X[r, i], Y[r, i]])
+            hulls[r].set_xy(hull_xy @ np.array([[c, s], [-s, c]]) + [X[r, i], Y[r, i]])
             targets[r].set_data([P[r, i, 0]], [P[r, i, 1]])
             loss[r].set_data([LOS[r, i, 0]], [LOS[r, i, 1]])
             links[r].set_data([X[r, i], LOS[r, i, 0]], [Y[r, i], LOS[r, i, 1]])

@@ -89,9 +89,9 @@ Failure of the lateral thruster
 * silent (``told=False``): the controller keeps commanding its (blended) ``tau_v``;
 * told (``told=True``): the controller is informed and runs under-actuated (f = 1,
   ``tau_v = 0``) from ``t_fail`` on. The controller does not see time, so this is done
-  by a small optional hook of :func:`auvjax.closed_loop_rhs`: a plant may expose
-  ``told_time``; from that time on the closed loop evaluates the controller in mode
-  ``"under"``. The attribute is ``None`` unless ``told``, so nothing changes otherwise.
+  through the plant protocol's :meth:`RealisticPlant.lateral_lost`, ``t >= t_fail``
+  when ``told`` and ``None`` otherwise, which the simulator passes to the controller
+  (the paper's controller then runs with f = 1).
 
 All leaves may be traced: the plant works under ``jit``, ``vmap`` and ``grad`` like the
 nominal one. ``saturation`` and ``told`` are static (changing them recompiles).
@@ -106,8 +106,12 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 
-from ._plant import NominalPlant
-from ._vehicle import VehicleParams, body_accelerations, kinematics
+import numpy as np
+
+from .._checks import check_masses, concrete
+from .._errors import ConfigError
+from .._vehicle import TABLE1, VehicleParams, body_accelerations, kinematics
+from .base import Plant
 
 __all__ = [
     "Current",
@@ -116,15 +120,10 @@ __all__ = [
     "saturate",
     "lateral_efficiency",
     "perturb_vehicle",
-    "check_plant",
-    "plant_from_config",
-    "TABLE1",
+    "SATURATIONS",
 ]
 
 INF = math.inf
-
-#: The Table 1 entries a model error may perturb (L is the controller's look-ahead).
-TABLE1 = ("m", "I_z", "X_u", "Y_v", "N_r", "X_udot", "Y_vdot", "N_rdot", "X_uu", "Y_vv", "N_rr")
 
 SATURATIONS = ("clip", "tanh")
 
@@ -230,10 +229,10 @@ def perturb_vehicle(vp: VehicleParams, rel) -> VehicleParams:
 
 
 @dataclasses.dataclass(frozen=True)
-class RealisticPlant:
+class RealisticPlant(Plant):
     """The vehicle the controller drives, with its own parameters and effects.
 
-    Implements the plant protocol of :mod:`auvjax._plant`. See the module docstring
+    Implements :class:`auvjax.Plant`. See the module docstring
     for the equations.
 
     Attributes:
@@ -268,11 +267,10 @@ class RealisticPlant:
 
     replace = dataclasses.replace
 
-    @property
-    def told_time(self):
-        """``t_fail`` if the controller is told of the failure, else ``None`` (the hook of
-        :func:`auvjax.closed_loop_rhs`)."""
-        return self.t_fail if self.told else None
+    def lateral_lost(self, t):
+        """Plant protocol: ``t >= t_fail`` if the controller is told of the failure,
+        else ``None``."""
+        return t >= self.t_fail if self.told else None
 
     def init(self, q):
         """Actuator outputs at rest: ``(0, 0, 0)`` [N, N, N m]."""
@@ -312,162 +310,46 @@ class RealisticPlant:
         v_dot = a_v + (-vp.m * u_c * q.r - vp.Y_vdot * v_c_dot) / vp.m_v
         return (x_dot, y_dot, psi_dot, u_dot, v_dot, a_r), ps_dot, tau_act
 
+    def check(self, dt=None) -> None:
+        """Plant protocol: raise :class:`auvjax.ConfigError` for invalid concrete
+        parameters (names as ``plant.key``); ``dt``: the run's step, for the lags."""
+        if self.saturation not in SATURATIONS:
+            raise _err("saturation",
+                       f"must be one of {', '.join(SATURATIONS)}; got {self.saturation!r}")
+        for ch, tm, T in zip("uvr", self.tau_max, self.lag):
+            tm_, T_ = concrete(tm), concrete(T)
+            if tm_ is not None and not np.all(tm_ > 0):
+                raise _err(f"tau_{ch}_max", f"must be > 0 (0 in a config = unlimited), got {tm_}")
+            if T_ is not None and not (np.all(np.isfinite(T_)) and np.all(T_ >= 0)):
+                raise _err(f"lag_{ch}", f"must be >= 0 [s], got {T_}")
+            if T_ is not None and dt is not None and np.any((T_ > 0) & (T_ < dt)):
+                raise _err(f"lag_{ch}", f"= {T_} s is shorter than sim.dt = {dt} s: RK4 would "
+                           "be unstable; use 0 (no lag) or a time constant >= dt")
+        lt = self.lateral
+        for name, x, ok, what in (
+            ("lateral_u_half", lt.u_half, lambda a: a > 0, "> 0 [m/s] (0 in a config = ideal)"),
+            ("lateral_exponent", lt.exponent, lambda a: np.isfinite(a) & (a > 0), "> 0"),
+            ("lateral_eta_min", lt.eta_min, lambda a: (a >= 0) & (a <= 1), "in [0, 1]"),
+            ("current_time_period", self.current.time_period,
+             lambda a: np.isfinite(a) & (a > 0), "> 0 [s]"),
+            ("current_space_wavelength", self.current.space_wavelength,
+             lambda a: np.isfinite(a) & (a > 0), "> 0 [m]"),
+            ("current_speed", self.current.speed, lambda a: np.isfinite(a) & (a >= 0),
+             ">= 0 [m/s]"),
+            ("failure_time", self.t_fail, lambda a: a >= 0, ">= 0 [s]"),
+        ):
+            a = concrete(x)
+            if a is not None and not np.all(ok(a)):
+                raise _err(name, f"must be {what}, got {a}")
+        for key in TABLE1:
+            a = concrete(getattr(self.vehicle, key))
+            if a is not None and not np.all(np.isfinite(a)):
+                raise _err(f"error_{key}", f"gives a non-finite plant {key} = {a}")
+        check_masses(self.vehicle, "plant", " (check the plant.error_* model errors)")
+
 
 jax.tree_util.register_dataclass(RealisticPlant)
 
 
-# --- validation and configuration ---------------------------------------------------
-
 def _err(name, msg):
-    from ._config import ConfigError
-
     return ConfigError(f"plant.{name} {msg}")
-
-
-def check_plant(plant: RealisticPlant, dt: float | None = None) -> None:
-    """Raise ``ValueError`` for invalid concrete plant parameters (names as ``plant.key``)."""
-    import numpy as np
-
-    def val(x):
-        return None if isinstance(x, jax.core.Tracer) else np.asarray(x, dtype=float)
-
-    if plant.saturation not in SATURATIONS:
-        raise _err("saturation",
-                   f"must be one of {', '.join(SATURATIONS)}; got {plant.saturation!r}")
-    for ch, tm, T in zip("uvr", plant.tau_max, plant.lag):
-        tm_, T_ = val(tm), val(T)
-        if tm_ is not None and not np.all(tm_ > 0):
-            raise _err(f"tau_{ch}_max", f"must be > 0 (0 in a config = unlimited), got {tm_}")
-        if T_ is not None and not (np.all(np.isfinite(T_)) and np.all(T_ >= 0)):
-            raise _err(f"lag_{ch}", f"must be >= 0 [s], got {T_}")
-        if T_ is not None and dt is not None and np.any((T_ > 0) & (T_ < dt)):
-            raise _err(f"lag_{ch}", f"= {T_} s is shorter than sim.dt = {dt} s: RK4 would be "
-                       "unstable; use 0 (no lag) or a time constant >= dt")
-    lt = plant.lateral
-    for name, x, ok, what in (
-        ("lateral_u_half", lt.u_half, lambda a: a > 0, "> 0 [m/s] (0 in a config = ideal)"),
-        ("lateral_exponent", lt.exponent, lambda a: np.isfinite(a) & (a > 0), "> 0"),
-        ("lateral_eta_min", lt.eta_min, lambda a: (a >= 0) & (a <= 1), "in [0, 1]"),
-        ("current_time_period", plant.current.time_period,
-         lambda a: np.isfinite(a) & (a > 0), "> 0 [s]"),
-        ("current_space_wavelength", plant.current.space_wavelength,
-         lambda a: np.isfinite(a) & (a > 0), "> 0 [m]"),
-        ("current_speed", plant.current.speed, lambda a: np.isfinite(a) & (a >= 0), ">= 0 [m/s]"),
-        ("failure_time", plant.t_fail, lambda a: a >= 0, ">= 0 [s]"),
-    ):
-        a = val(x)
-        if a is not None and not np.all(ok(a)):
-            raise _err(name, f"must be {what}, got {a}")
-    for key in TABLE1:
-        a = val(getattr(plant.vehicle, key))
-        if a is not None and not np.all(np.isfinite(a)):
-            raise _err(f"error_{key}", f"gives a non-finite plant {key} = {a}")
-    vp = plant.vehicle
-    for key, label in (("m", "m"), ("m_u", "m - X_udot"), ("m_v", "m - Y_vdot"),
-                       ("m_r", "I_z - N_rdot")):
-        a = val(getattr(vp, key))
-        if a is not None and not np.all(a > 0):
-            from ._config import ConfigError
-
-            raise ConfigError(f"plant: the plant's {key} = {label} must be > 0, got {a} "
-                              "(check the plant.error_* model errors)")
-
-
-def plant_errors(cfg) -> dict:
-    """``{Table 1 name: relative error}`` of the ``[plant]`` section (``error_*``)."""
-    return {k: cfg["plant"][f"error_{k}"] for k in TABLE1}
-
-
-def plant_of_run(template, errors, vehicle):
-    """The plant of one run of a batch.
-
-    ``template`` (a :class:`RealisticPlant`: current, limits, lag, lateral thruster,
-    failure) with its vehicle replaced by the run's Table 1 ``vehicle`` (e.g. a
-    ``[montecarlo]`` perturbation) and the relative ``errors`` (``[plant] error_*``, a
-    mapping, see :func:`perturb_vehicle`) applied on top. ``template=None``: the exact
-    model ``NominalPlant(vehicle)``. ``vehicle=None``: ``template`` as it is (``None``:
-    the scenario's exact model). Traceable: used inside ``vmap`` by the Monte Carlo
-    batch and the tuner.
-    """
-    if vehicle is None:
-        return template
-    if template is None:
-        return NominalPlant(vehicle)
-    return template.replace(vehicle=perturb_vehicle(vehicle, errors or {}))
-
-
-def plant_context(plant, plant_errors, per_run_vehicles: bool, dt, dtype):
-    """Validate batch plant arguments before tracing; return ``(template, errors)`` cast
-    to ``dtype`` for :func:`plant_of_run` (``(None, None)``: exact model).
-
-    ``plant``: ``None`` or a :class:`RealisticPlant` template; ``plant_errors``:
-    ``{Table 1 name: relative error}``, applied on top of per-run vehicles, so it needs
-    both a template and ``per_run_vehicles``. Raises ``ValueError`` (or
-    :class:`auvjax.ConfigError` from :func:`check_plant`) naming the argument.
-    """
-    from ._simulate import cast
-
-    if plant is None:
-        if plant_errors:
-            raise ValueError("plant_errors: given without a plant template (pass plant=, "
-                             "e.g. auvjax.plant_from_config(cfg))")
-        return None, None
-    if not isinstance(plant, RealisticPlant):
-        raise ValueError(f"plant: expected an auvjax.RealisticPlant template, got "
-                         f"{type(plant).__name__}")
-    errors = {k: float(v) for k, v in (plant_errors or {}).items()}
-    if errors and not per_run_vehicles:
-        raise ValueError("plant_errors: apply to each run's plant_vehicle; without "
-                         "plant_vehicle put the model error in plant.vehicle instead")
-    perturb_vehicle(plant.vehicle, errors)  # names checked before tracing
-    check_plant(plant, dt)
-    return cast(plant, dtype), cast(errors, dtype)
-
-
-def plant_of_config(cfg):
-    """``(template, errors)`` of the ``[plant]`` section for :func:`plant_of_run`:
-    ``(None, None)`` when every effect is off, else :func:`plant_from_config` and
-    :func:`plant_errors`."""
-    plant = plant_from_config(cfg)
-    return (None, None) if plant is None else (plant, plant_errors(cfg))
-
-
-def plant_from_config(cfg):
-    """The plant of a :class:`auvjax.Config`'s ``[plant]`` section, or ``None`` when
-    every effect is off (the nominal plant, the paper's perfect world)."""
-    p = cfg["plant"]
-    defaults = {k: v[0] for k, v in _schema().items()}
-    if all(p[k] == defaults[k] for k in p):
-        return None
-    for key in TABLE1:
-        e = p[f"error_{key}"]
-        if not e > -1.0:
-            raise _err(f"error_{key}", f"must be > -1 (a relative error), got {e!r}")
-    if p["failure"] != "none" and p["failure_time"] < 0:
-        raise _err("failure_time", f"must be >= 0 [s], got {p['failure_time']!r}")
-    for k in ("tau_u_max", "tau_v_max", "tau_r_max", "lateral_u_half"):
-        if p[k] < 0:
-            raise _err(k, f"must be >= 0 (0 = off), got {p[k]!r}")
-    vehicle = perturb_vehicle(cfg.scenario.vehicle, plant_errors(cfg))
-    off = lambda x: INF if x == 0.0 else x  # noqa: E731
-    plant = RealisticPlant(
-        vehicle=vehicle,
-        current=Current(p["current_speed"], p["current_direction"], p["current_time_amplitude"],
-                        p["current_time_period"], p["current_space_amplitude"],
-                        p["current_space_wavelength"]),
-        tau_max=(off(p["tau_u_max"]), off(p["tau_v_max"]), off(p["tau_r_max"])),
-        lag=(p["lag_u"], p["lag_v"], p["lag_r"]),
-        lateral=LateralThruster(off(p["lateral_u_half"]), p["lateral_exponent"],
-                                p["lateral_eta_min"]),
-        t_fail=INF if p["failure"] == "none" else p["failure_time"],
-        saturation=p["saturation"],
-        told=p["failure"] == "told",
-    )
-    check_plant(plant, dt=cfg.sim.dt)
-    return plant
-
-
-def _schema():
-    from ._config import SCHEMA
-
-    return SCHEMA["plant"]

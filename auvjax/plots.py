@@ -26,9 +26,13 @@ from __future__ import annotations
 from pathlib import Path as _FsPath
 from typing import Iterable, Optional
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
+
+from ._transition import Transition, transition_factor
 
 __all__ = [
     "fig_transition",
@@ -40,6 +44,9 @@ __all__ = [
     "fig_controls",
     "fig_lyapunov",
     "write_paper_figures",
+    "write_compare_figures",
+    "path_samples",
+    "hull",
     "DPI",
 ]
 
@@ -94,10 +101,6 @@ def fig_transition(u1: float, u2: float, k_us: Iterable[float] = (1.0, 0.5),
     ``f = 0``: fully actuated, ``f = 1``: under-actuated. One curve per slack factor
     ``k_u``; the thresholds u1, u2 are dashed.
     """
-    import jax.numpy as jnp
-
-    from ._transition import Transition, transition_factor
-
     u_max = float(u_max) if u_max is not None else max(2.5, 1.6 * u2)
     u = np.linspace(1e-3, u_max, 600)
     tr = Transition(float(u1), float(u2))
@@ -119,7 +122,7 @@ def fig_transition(u1: float, u2: float, k_us: Iterable[float] = (1.0, 0.5),
     return fig
 
 
-def _hull(L):
+def hull(L):
     """A torpedo-like outline of length L in the body frame (x forward) [m]."""
     th = np.linspace(0.0, np.pi, 25)
     xs = 0.5 * L * np.cos(th)
@@ -157,7 +160,7 @@ def fig_path(traj, path_xy, target_xy=None, L: float = 2.0, snapshot_every: floa
     ax.plot(x, y, "C0", lw=1.6, label="vehicle path", zorder=2)
     ax.plot(px, py, "k--", lw=1.0, label="reference path", zorder=3)
     Ld = float(hull_length) if hull_length is not None else max(float(L), 0.04 * extent)
-    hull = _hull(Ld)
+    hull = hull(Ld)
     if t.size:
         snaps = np.unique(np.searchsorted(t, np.arange(t[0], t[-1] + 1e-9, snapshot_every)))
         snaps = snaps[snaps < t.size]
@@ -316,11 +319,9 @@ def fig_lyapunov(traj, t_end=None) -> Figure:
     return fig
 
 
-def _path_samples(path, eta, n=800):
-    """Reference path points over the traversed range of eta, with a margin."""
-    import jax
-    import jax.numpy as jnp
-
+def path_samples(path, eta, n=800):
+    """Reference path points over the traversed range of eta, with a margin, and the
+    virtual target's points at ``eta``: two ``(2, k)`` arrays [m]."""
     lo, hi = float(np.min(eta)), float(np.max(eta))
     pad = 0.02 * max(hi - lo, 1.0)
     grid = jnp.linspace(lo - pad, hi + pad, n)
@@ -349,7 +350,7 @@ def write_paper_figures(traj, scenario, outdir, summary: Optional[dict] = None) 
     tr = summary.get("transition") or {}
     k_u = float(np.asarray(scenario.gains.k_u))
     u1, u2 = float(np.asarray(scenario.transition.u1)), float(np.asarray(scenario.transition.u2))
-    path_xy, target_xy = _path_samples(scenario.path, _a(traj, "eta"))
+    path_xy, target_xy = path_samples(scenario.path, _a(traj, "eta"))
     figs = {
         "fig03_transition": fig_transition(u1, u2, k_us=sorted({1.0, 0.5, k_u}, reverse=True),
                                            u_max=max(2.5, float(np.max(_a(traj, "u"))) * 1.1)),
@@ -370,4 +371,73 @@ def write_paper_figures(traj, scenario, outdir, summary: Optional[dict] = None) 
         p = outdir / f"{name}.png"
         fig.savefig(p, dpi=DPI)
         written.append(p)
+    return written
+
+
+def _zoom_end(trajs: dict, horizon: float) -> float:
+    """End of the time window that shows the transition: 1.5x the time f first reaches 1
+    in the ``transition`` run (at least 10 s), else 30 s."""
+    tr = trajs.get("transition")
+    if tr is not None:
+        t, f = np.asarray(tr.t), np.asarray(tr.f)
+        hit = np.flatnonzero(f >= 1.0)
+        if hit.size:
+            return float(min(horizon, max(10.0, 1.5 * t[hit[0]])))
+    return float(min(horizon, 30.0))
+
+
+_COLORS = {"transition": "C0", "switch": "C3", "under": "C2", "full": "C1"}
+
+
+def write_compare_figures(trajs: dict, scenario, outdir, horizon: float, title: str = "") -> list:
+    """``compare_path.png`` and ``compare_signals.png`` of the runs ``{mode: Trajectory}``."""
+    outdir = _FsPath(outdir)
+    written = []
+    etas = np.concatenate([np.asarray(tr.eta) for tr in trajs.values()])
+    lo, hi = float(etas.min()), float(etas.max())
+    grid = jnp.linspace(lo, hi + 0.02 * max(hi - lo, 1.0), 800)
+    px, py = (np.asarray(a) for a in jax.vmap(scenario.path.point)(grid))
+
+    fig = Figure(figsize=(6.4, 5.2), dpi=DPI, layout="constrained")
+    ax = fig.subplots()
+    ax.plot(px, py, color="k", lw=1.0, ls="--", label="path")
+    for mode, tr in trajs.items():
+        ax.plot(np.asarray(tr.x), np.asarray(tr.y), color=_COLORS.get(mode), lw=1.2, label=mode)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(f"paths, four controller modes{title}", fontsize=10)
+    fig.savefig(outdir / "compare_path.png")
+    written.append(outdir / "compare_path.png")
+
+    t_zoom = _zoom_end(trajs, horizon)
+    fig = Figure(figsize=(7.0, 8.4), dpi=DPI, layout="constrained")
+    axes = fig.subplots(5, 1, squeeze=True)
+    for mode, tr in trajs.items():
+        t = np.asarray(tr.t)
+        c = _COLORS.get(mode)
+        axes[0].plot(t, np.asarray(tr.y_e), color=c, lw=1.1, label=mode)
+        axes[1].plot(t, np.asarray(tr.psi_e), color=c, lw=1.1, label=mode)
+        z = t <= t_zoom
+        axes[2].plot(t[z], np.asarray(tr.tau_v)[z], color=c, lw=1.3, label=f"{mode} commanded")
+        axes[2].plot(t[z], np.asarray(tr.tau_v_act)[z], color=c, lw=1.0, ls="--")
+        axes[3].plot(t, np.asarray(tr.tau_v) - np.asarray(tr.tau_v_act), color=c, lw=1.1,
+                     label=mode)
+        axes[4].plot(t[z], np.asarray(tr.f)[z], color=c, lw=1.3, label=mode)
+    labels = [r"$y_e$ [m]", r"$\psi_e$ [rad]", r"$\tau_v$ [N]",
+              r"$\tau_v - \tau_{v,act}$ [N]", "f (29) [-]"]
+    for a, lab in zip(axes, labels):
+        a.set_ylabel(lab)
+        a.grid(alpha=0.3)
+        a.set_xlabel("t [s]")
+    axes[0].legend(fontsize=7, ncol=4)
+    axes[2].set_title(r"$\tau_v$ over the transition: commanded (solid), produced (dashed)",
+                      fontsize=9)
+    axes[3].set_title("sway force commanded but not produced", fontsize=9)
+    axes[2].legend(fontsize=7, ncol=2)
+    fig.suptitle(f"four controller modes{title}", fontsize=10)
+    fig.savefig(outdir / "compare_signals.png")
+    written.append(outdir / "compare_signals.png")
     return written

@@ -3,7 +3,11 @@ path, start positions by status, and CDFs of the per-run metrics."""
 
 from __future__ import annotations
 
+import jax
+import jax.numpy as jnp
 import numpy as np
+
+from ._path import path_point
 
 __all__ = ["plot_spaghetti", "plot_starts", "plot_metric_cdfs"]
 
@@ -27,10 +31,6 @@ def _plt():
 
 
 def _path_xy(path, eta_max: float, num: int = 600):
-    import jax
-    import jax.numpy as jnp
-
-    from ._path import path_point
 
     eta = jnp.linspace(0.0, eta_max, num)
     p = jax.vmap(lambda e: path_point(path, e))(eta)

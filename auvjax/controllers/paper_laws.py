@@ -1,4 +1,4 @@
-"""The path-following controller: kinematic laws (9), yaw reference (12), dynamic laws
+"""The laws of the paper's path-following controller: kinematic laws (9), yaw reference (12), dynamic laws
 (16), fully-actuated sway force (21)-(26) and the smooth transition (29)-(31).
 
 All time derivatives the paper derives by hand -- ``psi_los_dot``, ``psi_los_ddot``,
@@ -24,24 +24,25 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 
-from ._guidance import (FrenetErrors, error_dynamics, frenet_errors_from_directions, look_ahead,
-                        los_angle)
-from ._numerics import sin_difference_quotient
-from ._path import curvature_derivatives, path_point
-from ._transition import Transition, blend_factor
-from ._vehicle import VehicleParams, body_accelerations, kinematics
+from .._guidance import (FrenetErrors, error_dynamics, frenet_errors_from_directions,
+                         look_ahead, los_angle)
+from .._numerics import sin_difference_quotient
+from .._options import DERIVATIVES
+from .._path import curvature_derivatives, path_point
+from .._state import State
+from .._transition import Transition, blend_factor
+from .._vehicle import VehicleParams, body_accelerations, kinematics
 
 __all__ = [
     "Gains",
     "Reference",
-    "State",
     "ControllerParams",
     "ControlOutput",
     "control",
     "f_beta",
     "tau_v_full",
     "yaw_reference",
-    "DERIVATIVES",
+    "yaw_rates",
 ]
 
 
@@ -70,23 +71,6 @@ class Reference(NamedTuple):
 
     u_d: float = 2.0
     beta_d: float = 0.0
-
-
-class State(NamedTuple):
-    """Closed-loop state: vehicle pose (1), body velocities (2), virtual target.
-
-    x, y [m], psi [rad]; u, v [m/s], r [rad/s]; s: arc length of the target [m];
-    eta: its path parameter, integrated with ``eta_dot = s_dot / |p'(eta)|`` (notes B8).
-    """
-
-    x: jnp.ndarray
-    y: jnp.ndarray
-    psi: jnp.ndarray
-    u: jnp.ndarray
-    v: jnp.ndarray
-    r: jnp.ndarray
-    s: jnp.ndarray
-    eta: jnp.ndarray
 
 
 class ControllerParams(NamedTuple):
@@ -210,11 +194,13 @@ def _signals(q: State, cp: ControllerParams, path, mode: str, under=None) -> _Si
     # the nominal closed loop: (1), (2) under these forces, r_dot left out
     x_dot, y_dot, psi_dot = kinematics(q.psi, u, v, r)
     u_dot, v_dot, _ = body_accelerations(vp, u, v, r, tau_u, tau_v, jnp.zeros_like(r))
-    flow = State(x_dot, y_dot, psi_dot, u_dot, v_dot, jnp.zeros_like(r), s_dot, s_dot / geo.sigma)
+    flow = State(x=x_dot, y=y_dot, psi=psi_dot, u=u_dot, v=v_dot, r=jnp.zeros_like(r), s=s_dot,
+                 eta=s_dot / geo.sigma)
     # actual side-slip rate under the blended sway force (notes B2)
     beta_dot = (u * v_dot - v * u_dot) / (v_t * v_t)
-    return _Signals(geo, e, cos_e, sin_e, v_t, beta, Delta, psi_los, s_dot, tau_u, tau_v2, f, tau_v, flow,
-                    beta_dot)
+    return _Signals(geo=geo, e=e, cos_e=cos_e, sin_e=sin_e, v_t=v_t, beta=beta, Delta=Delta,
+                    psi_los=psi_los, s_dot=s_dot, tau_u=tau_u, tau_v2=tau_v2, f=f, tau_v=tau_v,
+                    flow=flow, beta_dot=beta_dot)
 
 
 def _r_d_law(sg: _Signals, psi_los_dot, k2):
@@ -269,10 +255,10 @@ def _rates_autodiff(q, cp, path, mode, under=None):
         lambda q_: yaw_reference(q_, cp, path, mode, under), q, has_aux=True
     )
     zero = jnp.zeros_like(q.r)
-    e_r = State(zero, zero, zero, zero, zero, jnp.ones_like(q.r), zero, zero)
+    e_r = State(x=zero, y=zero, psi=zero, u=zero, v=zero, r=jnp.ones_like(q.r), s=zero, eta=zero)
     b, s_ddot = lin(sg.flow)
     a, _ = lin(e_r)
-    return sg, _Rates(r_d, psi_los_dot, s_ddot, b, a)
+    return sg, _Rates(r_d=r_d, psi_los_dot=psi_los_dot, s_ddot=s_ddot, r_d_dot_0=b, a=a)
 
 
 def _rates_analytic(q, cp, path, mode, under=None):
@@ -350,10 +336,24 @@ def _rates_analytic(q, cp, path, mode, under=None):
     r_d = _r_d_law(sg, psi_los_dot, g.k2)
     r_d_dot_0 = (psi_los_ddot - T_dot - g.k2 * (psi_e_dot - psi_los_dot) - beta_ddot_0
                  + c_dot * s_dot + c_c * s_ddot)
-    return sg, _Rates(r_d, psi_los_dot, s_ddot, r_d_dot_0, a)
+    return sg, _Rates(r_d=r_d, psi_los_dot=psi_los_dot, s_ddot=s_ddot, r_d_dot_0=r_d_dot_0, a=a)
 
 
-DERIVATIVES = ("analytic", "autodiff")
+def yaw_rates(q: State, cp: ControllerParams, path, mode: str = "transition",
+              derivatives: str = "analytic", under=None):
+    """The state-only signals of the laws and the rates of (12) at state ``q``.
+
+    Returns ``(signals, rates)``: ``signals`` holds the errors (4) ``e``, ``psi_los`` (6),
+    ``v_t``, ``beta`` and ``beta_dot``, ``s_dot`` (9), the forces (16), (26), (31), the
+    path point ``geo`` and the nominal ``flow``; ``rates`` holds ``r_d`` (12),
+    ``psi_los_dot``, ``s_ddot``, and ``r_d_dot_0``, ``a`` with
+    ``r_d_dot = r_d_dot_0 + a r_dot`` (notes A7). ``derivatives`` as in :func:`control`.
+    """
+    if derivatives == "analytic":
+        return _rates_analytic(q, cp, path, mode, under)
+    if derivatives == "autodiff":
+        return _rates_autodiff(q, cp, path, mode, under)
+    raise ValueError(f"sim.derivatives must be one of {', '.join(DERIVATIVES)}; got {derivatives!r}")
 
 
 def control(q: State, cp: ControllerParams, path, mode: str = "transition",
@@ -378,12 +378,7 @@ def control(q: State, cp: ControllerParams, path, mode: str = "transition",
         affine loop ``r_d_dot = b + a r_dot``, ``r_dot = r_d_dot + c`` is solved as
         ``r_d_dot = (b + a c) / (1 - a)``.
     """
-    if derivatives == "analytic":
-        sg, rt = _rates_analytic(q, cp, path, mode, under)
-    elif derivatives == "autodiff":
-        sg, rt = _rates_autodiff(q, cp, path, mode, under)
-    else:
-        raise ValueError(f"sim.derivatives must be one of {', '.join(DERIVATIVES)}; got {derivatives!r}")
+    sg, rt = yaw_rates(q, cp, path, mode, derivatives, under)
     vp, g, ref = cp.vehicle, cp.gains, cp.reference
     r_d = rt.r_d
     psi_tilde = sg.e.psi_e - sg.psi_los
@@ -404,7 +399,9 @@ def control(q: State, cp: ControllerParams, path, mode: str = "transition",
         + g.k4 * (q.u - ref.u_d) ** 2
     )
     return ControlOutput(
-        sg.tau_u, sg.tau_v, tau_r, sg.s_dot, x_e, y_e, sg.e.psi_e, sg.psi_los,
-        rt.psi_los_dot, sg.beta, sg.beta_dot, sg.v_t, sg.Delta, sg.geo.psi_F, sg.geo.c_c,
-        sg.f, sg.tau_v2, r_d, r_d_dot, rt.s_ddot, V2, V2_dot, sg.flow.eta,
+        tau_u=sg.tau_u, tau_v=sg.tau_v, tau_r=tau_r, s_dot=sg.s_dot, x_e=x_e, y_e=y_e,
+        psi_e=sg.e.psi_e, psi_los=sg.psi_los, psi_los_dot=rt.psi_los_dot, beta=sg.beta,
+        beta_dot=sg.beta_dot, v_t=sg.v_t, Delta=sg.Delta, psi_F=sg.geo.psi_F, c_c=sg.geo.c_c,
+        f=sg.f, tau_v2=sg.tau_v2, r_d=r_d, r_d_dot=r_d_dot, s_ddot=rt.s_ddot, V2=V2,
+        V2_dot=V2_dot, eta_dot=sg.flow.eta,
     )

@@ -1,0 +1,130 @@
+"""Static options of a run (:class:`SimOptions`), their validation, and the one rule
+from a precision setting to a dtype."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Optional
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._transition import MODES
+
+__all__ = ["SimOptions", "DERIVATIVES", "PRECISIONS", "check_options", "run_dtype", "cast"]
+
+#: How the paper controller obtains the rates of (12): ``analytic`` (the hand-derived
+#: chain rule, fast) or ``autodiff`` (``jax.linearize`` of the law, the definition).
+DERIVATIVES = ("analytic", "autodiff")
+
+#: Precisions of a run; ``None`` means JAX's default float.
+PRECISIONS = ("float32", "float64")
+
+
+@dataclasses.dataclass(frozen=True)
+class SimOptions:
+    """Static options of a run (hashable; changing them recompiles).
+
+    Attributes:
+        dt: RK4 step [s].
+        horizon: simulated time [s]; must be a whole number of steps.
+        save_every: store every n-th step in :attr:`Solution.trajectory`; ``None``
+            stores nothing (only :class:`Metrics`), for batches and gradients.
+        mode: the paper controller's mode when no controller is given to
+            :func:`auvjax.simulate`: ``"transition"`` (default), ``"under"``,
+            ``"full"`` or ``"switch"`` (see :class:`auvjax.PaperController`).
+        precision: ``"float32"``, ``"float64"`` or ``None`` (JAX's default float).
+        max_error: bound on ``|x_e|, |y_e|`` [m] beyond which a run is diverged.
+        checkpoint: rematerialise each step in reverse mode (``jax.checkpoint``),
+            trading compute for memory in gradients.
+        derivatives: the paper controller's rates when no controller is given:
+            ``"analytic"`` (default, the hand-derived rates) or ``"autodiff"``
+            (``jax.linearize`` of the laws, the definition); equal to round-off.
+    """
+
+    dt: float = 0.01
+    horizon: float = 150.0
+    save_every: Optional[int] = 10
+    mode: str = "transition"
+    precision: Optional[str] = None
+    max_error: float = 1000.0
+    checkpoint: bool = False
+    derivatives: str = "analytic"
+
+    @property
+    def n_steps(self) -> int:
+        """Number of RK4 steps, ``horizon / dt`` (validated: a whole number)."""
+        return check_options(self)
+
+
+def check_options(opts: SimOptions) -> int:
+    """Validate :class:`SimOptions` (``ValueError`` naming ``sim.<key>``); return the
+    number of steps."""
+    for key in ("dt", "horizon", "max_error"):
+        val = getattr(opts, key)
+        if isinstance(val, bool) or not isinstance(val, (int, float)):
+            raise ValueError(f"sim.{key} must be a number, got {val!r}")
+        if not math.isfinite(val):
+            raise ValueError(f"sim.{key} must be finite, got {val!r}")
+    if opts.horizon <= 0:
+        raise ValueError(f"sim.horizon must be > 0, got {opts.horizon!r}")
+    if opts.dt <= 0:
+        raise ValueError(f"sim.dt must be > 0, got {opts.dt!r}")
+    if opts.dt > opts.horizon:
+        raise ValueError(f"sim.dt must be <= sim.horizon = {opts.horizon!r}, got {opts.dt!r}")
+    if opts.max_error <= 0:
+        raise ValueError(f"sim.max_error must be > 0, got {opts.max_error!r}")
+    if opts.mode not in MODES:
+        raise ValueError(f"sim.mode must be one of {', '.join(MODES)}; got {opts.mode!r}")
+    if opts.derivatives not in DERIVATIVES:
+        raise ValueError(
+            f"sim.derivatives must be one of {', '.join(DERIVATIVES)}; got {opts.derivatives!r}"
+        )
+    if opts.precision not in (None,) + PRECISIONS:
+        raise ValueError(f"sim.precision must be 'float32' or 'float64', got {opts.precision!r}")
+    if opts.precision == "float64" and not jax.config.jax_enable_x64:
+        raise ValueError(
+            "sim.precision = 'float64' needs 64-bit JAX: call "
+            "jax.config.update('jax_enable_x64', True) first (the CLI does this)"
+        )
+    n = round(opts.horizon / opts.dt)
+    if abs(n * opts.dt - opts.horizon) > 1e-9 * max(1.0, opts.horizon):
+        raise ValueError(
+            f"sim.horizon = {opts.horizon!r} must be a whole number of steps sim.dt = {opts.dt!r}"
+        )
+    se = opts.save_every
+    if se is not None:
+        if isinstance(se, bool) or not isinstance(se, int) or se < 1:
+            raise ValueError(f"sim.save_every must be a positive integer, got {se!r}")
+        if n % se:
+            raise ValueError(
+                f"sim.save_every = {se} must divide the number of steps "
+                f"horizon/dt = {n}"
+            )
+    return n
+
+
+def run_dtype(precision: Optional[str]):
+    """The dtype of a run at ``precision``: that float type, or JAX's default float
+    (float64 with x64 enabled, else float32) for ``None``."""
+    return jnp.dtype(precision) if precision else jnp.dtype(jnp.result_type(float))
+
+
+def cast(tree, dtype):
+    """Cast every numeric leaf of ``tree`` (Python numbers included) to ``dtype``.
+
+    Integer leaves become floats too, so that a user's ``Gains(k2=10)`` can be
+    differentiated; booleans are left alone.
+    """
+
+    def f(x):
+        if isinstance(x, (bool, np.bool_)):
+            return x
+        arr = jnp.asarray(x)
+        if jnp.issubdtype(arr.dtype, jnp.number):
+            return arr.astype(dtype)
+        return arr
+
+    return jax.tree.map(f, tree)

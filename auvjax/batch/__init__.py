@@ -1,0 +1,12 @@
+"""Batches of independent runs (Monte Carlo): sampling, devices, running, statistics."""
+
+from .devices import DEFAULT_MAX_CHUNK as DEFAULT_MAX_CHUNK
+from .devices import default_cpu_devices as default_cpu_devices
+from .devices import set_cpu_devices as set_cpu_devices
+from .devices import shard_runs as shard_runs
+from .run import BatchResult as BatchResult
+from .run import batch_trajectories as batch_trajectories
+from .run import run_batch as run_batch
+from .sampling import check_montecarlo as check_montecarlo
+from .sampling import sample_runs as sample_runs
+from .stats import summarize as summarize

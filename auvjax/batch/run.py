@@ -1,0 +1,291 @@
+"""Batch runs of the closed loop: ``jax.vmap`` of :func:`auvjax.simulate` inside ``jit``,
+sharded over devices (:mod:`auvjax.batch.devices`) and chunked.
+
+The batch keeps only the running :class:`auvjax.Metrics` (``save_every=None``). A
+batch larger than a chunk is run chunk by chunk through one compiled executable (the
+last chunk is padded), so memory stays flat in ``n``.
+
+Model error: each run may have its own plant :class:`auvjax.VehicleParams` (Table 1
+entries perturbed), simulated as ``NominalPlant(perturbed)`` while the controller keeps
+the scenario's nominal vehicle. A :class:`auvjax.RealisticPlant` template (``[plant]``:
+current, thrust limits, lag, lateral thruster, failure, model error ``error_*``) may be
+given too: every run then gets its effects, with the run's vehicle and the ``error_*``
+applied on top (:func:`auvjax.plant_of_run`).
+
+Status of a run: :data:`auvjax.MC_STATUS` (the table is in :mod:`auvjax._status`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from functools import lru_cache
+from typing import NamedTuple, Optional, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import NamedSharding, PartitionSpec as P
+from tqdm.auto import tqdm
+
+from .._checks import check_scenario
+from .._options import SimOptions, cast, check_options, run_dtype
+from .._scenario import Scenario
+from .._simulate import check_controller, default_controller, simulate
+from .._state import State
+from .._status import DIVERGED, MC_STATUS, NOT_CONVERGED, REASONS
+from .._vehicle import VehicleParams
+from ..plants.runs import plant_context, plant_of_run
+from .devices import auto_chunk, fetch_batch, put_batch, resolve_devices, shard_runs
+
+__all__ = ["BatchResult", "run_batch", "batch_trajectories"]
+
+
+class BatchResult(NamedTuple):
+    """Per-run results of :func:`run_batch` (NumPy arrays, leading axis: run).
+
+    Attributes:
+        metrics: ``{name: (n,) array}``: every field of :class:`auvjax.Metrics` (ISE/IAE
+            of ``x_e, y_e, psi_e`` [m^2 s, m s, rad^2 s, rad s], efforts ``int tau^2 dt``
+            [N^2 s, N^2 m^2 s], peaks of ``|beta|, |tau_u|, |tau_v|, |tau_r|``, ``max_dV2``,
+            ``V2_0``, ``max_dtau_v`` [N/s], ``t_settle`` [s]), ``effort`` (the sum of the
+            three efforts), the final errors ``final_x_e, final_y_e`` [m],
+            ``final_psi_e`` [rad] and ``t_end`` [s]. A diverged run's values stop at its
+            last valid step (finite, but not comparable: :func:`summarize` skips them).
+        status: ``(n,)`` int codes into :data:`MC_STATUS`.
+        final: the last valid :class:`auvjax.State` of each run.
+        info: ``dict`` with ``n_steps, dt, horizon, precision, devices, chunk,
+            n_chunks, compile_s, run_s, converge_tol, max_error``.
+    """
+
+    metrics: dict
+    status: np.ndarray
+    final: State
+    info: dict
+
+    @property
+    def n(self) -> int:
+        """Number of runs in the batch."""
+        return int(self.status.shape[0])
+
+    @property
+    def status_names(self) -> np.ndarray:
+        """Name of each run's status (:data:`MC_STATUS`)."""
+        return np.asarray(MC_STATUS, dtype=object)[self.status]
+
+    @property
+    def diverged(self) -> np.ndarray:
+        """``(n,)`` bool: the run stopped before the horizon (a core status other than ok)."""
+        return np.isin(self.status, DIVERGED)
+
+    @property
+    def reasons(self) -> list:
+        """One line per run: why it diverged or did not converge ("" if converged)."""
+        out = []
+        tol = self.info["converge_tol"]
+        for code, t, xe, ye in zip(self.status, self.metrics["t_end"],
+                                   self.metrics["final_x_e"], self.metrics["final_y_e"]):
+            name = MC_STATUS[code]
+            if name == "converged":
+                out.append("")
+            elif name == "not_converged":
+                out.append(f"not_converged: final |x_e| = {abs(xe):.3g} m, |y_e| = "
+                           f"{abs(ye):.3g} m (converge_tol = {tol:g} m)")
+            else:
+                out.append(f"{name}: {REASONS[name]} at t = {t:.4g} s")
+        return out
+
+
+_ZERO_STATE = State(**{k: 0.0 for k in State._fields})
+
+
+def _controller(controller, opts):
+    """The batch's controller (default: the paper's in ``opts.mode``), checked as
+    :func:`auvjax.simulate` checks it, before tracing."""
+    if controller is None:
+        return default_controller(opts)
+    check_controller(controller, opts)
+    return controller
+
+
+def _one_run(sc, ini, veh, opts, controller, template=None, errors=None):
+    sc = sc._replace(initial=ini)
+    sol = simulate(sc, opts, plant_of_run(template, errors, veh), controller)
+    o = sol.final_output
+    return sol.status, sol.t_end, sol.metrics, (o.x_e, o.y_e, o.psi_e), sol.final
+
+
+@lru_cache(maxsize=16)
+def _batch_program(opts: SimOptions, controller, devices: tuple, with_vehicle: bool):
+    """``fn(sc, plant_ctx, initial[, vehicle])``; ``plant_ctx = (template, errors)``,
+    replicated (``(None, None)``: exact model)."""
+    if with_vehicle:
+        body = jax.vmap(lambda sc, pc, ini, veh: _one_run(sc, ini, veh, opts, controller, *pc),
+                        in_axes=(None, None, 0, 0))
+        specs = (P(), P(), P("batch"), P("batch"))
+    else:
+        body = jax.vmap(lambda sc, pc, ini: _one_run(sc, ini, None, opts, controller, *pc),
+                        in_axes=(None, None, 0))
+        specs = (P(), P(), P("batch"))
+    fn, mesh = shard_runs(body, devices, specs)
+    return jax.jit(fn), mesh
+
+
+def run_batch(scenario: Scenario, options: SimOptions, initial: State,
+              plant_vehicle: Optional[VehicleParams] = None, *, plant=None,
+              plant_errors: Optional[dict] = None, chunk: Optional[int] = None,
+              devices=None, progress: bool = False, converge_tol: float = 0.1,
+              controller=None) -> BatchResult:
+    """Run the closed loop for every initial state (and plant) of a batch.
+
+    ``jax.vmap`` of :func:`auvjax.simulate` with ``save_every=None`` inside ``jit``,
+    sharded over ``devices`` along the batch axis, chunk by chunk through one compiled
+    executable. The controller always uses ``scenario.vehicle``. Run ``i``'s plant is
+    ``NominalPlant(plant_vehicle[i])`` (default: the scenario's vehicle); with a
+    ``plant`` template it is ``plant_of_run(plant, plant_errors, plant_vehicle[i])``,
+    or ``plant`` itself for every run when ``plant_vehicle`` is None.
+
+    Args:
+        scenario: the nominal scenario; its ``initial`` is ignored.
+        options: :class:`auvjax.SimOptions` (``save_every`` is ignored: metrics only).
+        initial: :class:`auvjax.State` with leaves of shape ``(n,)``.
+        plant_vehicle: optional :class:`auvjax.VehicleParams` with leaves of shape ``(n,)``.
+        plant: optional :class:`auvjax.RealisticPlant` whose effects every run gets
+            (e.g. ``auvjax.plant_from_config(cfg)``, the ``[plant]`` section).
+        plant_errors: ``{Table 1 name: relative error}`` applied on top of each run's
+            ``plant_vehicle`` (``[plant] error_*``; needs ``plant`` and ``plant_vehicle``).
+        chunk: runs per compiled call (rounded up to a multiple of the device count);
+            default: equal chunks of at most :data:`DEFAULT_MAX_CHUNK`.
+        devices: ``None`` (all of ``jax.devices()``), a count, or a list of devices.
+        progress: show a tqdm progress bar over chunks.
+        controller: any :class:`auvjax.Controller` (default: the paper's, in
+            ``options.mode``), with its default parameters for ``scenario``.
+        converge_tol: a run reaching the horizon with final ``|x_e|, |y_e|`` below this
+            [m] is ``converged``, else ``not_converged``.
+
+    Returns:
+        A :class:`BatchResult`.
+    """
+    opts = dataclasses.replace(options, save_every=None)
+    n_steps = check_options(opts)
+    leaves = jax.tree_util.tree_leaves(initial)
+    if not leaves or any(np.ndim(x) != 1 for x in leaves):
+        raise ValueError("initial must be a State whose leaves all have shape (n,)")
+    n = int(np.shape(leaves[0])[0])
+    if n < 1 or any(np.shape(x)[0] != n for x in leaves):
+        raise ValueError(f"initial: every leaf must have the same length n >= 1, got "
+                         f"{[np.shape(x) for x in leaves]}")
+    if plant_vehicle is not None:
+        vl = jax.tree_util.tree_leaves(plant_vehicle)
+        if any(np.shape(x) != (n,) for x in vl):
+            raise ValueError(f"plant_vehicle: every leaf must have shape ({n},), got "
+                             f"{sorted({np.shape(x) for x in vl})}")
+    if not converge_tol > 0:
+        raise ValueError(f"montecarlo.converge_tol must be > 0, got {converge_tol!r}")
+    check_scenario(scenario._replace(initial=initial))
+    dtype = run_dtype(opts.precision)
+    plant_ctx = plant_context(plant, plant_errors, plant_vehicle is not None, opts.dt, dtype)
+    controller = _controller(controller, opts)
+    devs = resolve_devices(devices)
+    ndev = len(devs)
+    if chunk is None:
+        chunk = auto_chunk(n, ndev)
+    else:
+        if isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1:
+            raise ValueError(f"montecarlo.chunk must be an integer >= 1, got {chunk!r}")
+        chunk = -(-min(int(chunk), n) // ndev) * ndev
+    n_chunks = -(-n // chunk)
+
+    fn, mesh = _batch_program(opts, controller, tuple(devs), plant_vehicle is not None)
+    rep_sh = NamedSharding(mesh, P())
+    sc = cast(scenario._replace(initial=_ZERO_STATE), dtype)
+    if jax.process_count() == 1:
+        sc, plant_ctx = jax.device_put((sc, plant_ctx), rep_sh)
+    host_in = [jax.tree.map(lambda a: np.asarray(a, dtype), initial)]
+    if plant_vehicle is not None:
+        host_in.append(jax.tree.map(lambda a: np.asarray(a, dtype), plant_vehicle))
+
+    def chunk_args(i):
+        lo = i * chunk
+        idx = np.minimum(np.arange(lo, lo + chunk), n - 1)  # pad with the last run
+        return [jax.tree.map(lambda a: put_batch(a[idx], mesh), t) for t in host_in]
+
+    t0 = time.perf_counter()
+    compiled = fn.lower(sc, plant_ctx, *chunk_args(0)).compile()
+    compile_s = time.perf_counter() - t0
+
+    outs = []
+    bar = None
+    if progress:
+        bar = tqdm(total=n, unit="run", desc=f"montecarlo ({ndev} dev, chunk {chunk})")
+    t0 = time.perf_counter()
+    pending = compiled(sc, plant_ctx, *chunk_args(0))
+    for i in range(n_chunks):
+        nxt = compiled(sc, plant_ctx, *chunk_args(i + 1)) if i + 1 < n_chunks else None  # async
+        done = fetch_batch(pending)
+        lo, hi = i * chunk, min((i + 1) * chunk, n)
+        outs.append(jax.tree.map(lambda a: np.asarray(a)[: hi - lo], done))
+        if bar is not None:
+            bar.update(hi - lo)
+        pending = nxt
+    run_s = time.perf_counter() - t0
+    if bar is not None:
+        bar.close()
+
+    cat = jax.tree.map(lambda *a: np.concatenate(a), *outs)
+    status, t_end, m, (xe, ye, pe), final = cat
+    metrics = {k: v for k, v in m._asdict().items()}
+    metrics["effort"] = m.effort_u + m.effort_v + m.effort_r
+    metrics.update(final_x_e=xe, final_y_e=ye, final_psi_e=pe, t_end=t_end)
+    status = status.astype(np.int32)
+    reached = status == 0
+    far = (np.abs(xe) >= converge_tol) | (np.abs(ye) >= converge_tol) | ~np.isfinite(xe + ye)
+    status = np.where(reached & far, NOT_CONVERGED, status).astype(np.int32)
+    info = dict(n_steps=n_steps, dt=opts.dt, horizon=opts.horizon, precision=str(dtype),
+                plant="exact" if plant is None else "realistic",
+                devices=ndev, device_kind=str(devs[0].platform), chunk=chunk,
+                n_chunks=n_chunks, compile_s=compile_s, run_s=run_s,
+                converge_tol=float(converge_tol), max_error=opts.max_error, mode=opts.mode)
+    return BatchResult(metrics, status, final, info)
+
+
+@lru_cache(maxsize=8)
+def _traj_program(opts: SimOptions, controller, with_vehicle: bool):
+    def one(sc, pc, ini, veh):
+        sol = simulate(sc._replace(initial=ini), opts, plant_of_run(*pc, veh), controller)
+        return sol.trajectory, sol.status
+
+    if with_vehicle:
+        return jax.jit(jax.vmap(one, in_axes=(None, None, 0, 0)))
+    return jax.jit(jax.vmap(lambda sc, pc, ini: one(sc, pc, ini, None), in_axes=(None, None, 0)))
+
+
+def batch_trajectories(scenario: Scenario, options: SimOptions, initial: State,
+                       plant_vehicle: Optional[VehicleParams] = None,
+                       indices: Optional[Sequence[int]] = None, save_every: int = 10, *,
+                       plant=None, plant_errors: Optional[dict] = None, controller=None):
+    """Decimated trajectories of a subset of a batch (for plots); the plant arguments
+    are those of :func:`run_batch`.
+
+    Returns ``(trajectory, status)``: the controller's trajectory record (an
+    :class:`auvjax.Trajectory` for the paper's controller) of NumPy arrays with
+    leaves of shape ``(k, n_steps / save_every + 1)`` and the core status of each run.
+    Values after a divergence repeat the last valid state.
+    """
+    n = int(np.shape(jax.tree_util.tree_leaves(initial)[0])[0])
+    idx = np.arange(n) if indices is None else np.asarray(indices, dtype=int)
+    if idx.size == 0:
+        raise ValueError("batch_trajectories: no runs selected")
+    if np.any((idx < 0) | (idx >= n)):
+        raise ValueError(f"batch_trajectories: indices must be in [0, {n}), got {idx.tolist()}")
+    opts = dataclasses.replace(options, save_every=save_every)
+    check_options(opts)
+    dtype = run_dtype(opts.precision)
+    sc = cast(scenario._replace(initial=_ZERO_STATE), dtype)
+    take = lambda t: jax.tree.map(lambda a: jnp.asarray(np.asarray(a)[idx], dtype), t)
+    plant_ctx = plant_context(plant, plant_errors, plant_vehicle is not None, opts.dt, dtype)
+    controller = _controller(controller, opts)
+    fn = _traj_program(opts, controller, plant_vehicle is not None)
+    args = (sc, plant_ctx, take(initial)) + (() if plant_vehicle is None else (take(plant_vehicle),))
+    traj, status = jax.device_get(fn(*args))
+    return traj, np.asarray(status)

@@ -1,0 +1,133 @@
+"""``auvjax compare``: the four controller modes on one plant condition (issue 5).
+
+Runs ``transition`` (the paper's smooth blend (29)-(31)), ``switch`` (a hard switch of
+tau_v at ``u = sqrt(u1 u2)``), ``under`` (f = 1) and ``full`` (f = 0) on the scenario and
+plant of the configuration (``--scenario``, ``--config``, ``--set``) and writes, in
+``--out DIR``:
+
+``compare.json``
+    ``{mode: metrics}`` for the four modes (:func:`compare_metrics`; JSON-safe, no NaN).
+``compare.md``
+    the table of those metrics, modes as columns, with the plant condition.
+``compare_path.png``, ``compare_signals.png``
+    the four runs overlaid: paths in the plane; y_e, psi_e, commanded (solid) and
+    produced (dashed) tau_v over the transition, and f against t. The hard switch's jump
+    of tau_v shows next to the smooth transition.
+``config.toml``
+    the resolved configuration.
+
+A diverged mode is reported (status, t_end) but does not fail the command (exit 0);
+bad input exits 2.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import sys
+import warnings
+from pathlib import Path as _FsPath
+
+import numpy as np
+
+__all__ = ["register", "compare", "compare_metrics", "markdown_table", "COMPARE_MODES", "ROWS"]
+
+def _plant_lines(cfg) -> list[str]:
+    from ._config import SCHEMA
+
+    p = cfg.sections.get("plant", {})
+    on = [f"`plant.{k} = {v!r}`" for k, v in p.items() if v != SCHEMA["plant"][k][0]]
+    return on or ["nominal plant (the paper's perfect world: exact model, ideal actuators)"]
+
+
+def compare(cfg, outdir=None, figures: bool = True, modes=COMPARE_MODES, echo=print,
+            name: str | None = None) -> dict:
+    """Run ``modes`` on the scenario and plant of ``cfg``; write the outputs if ``outdir``.
+
+    Returns ``{mode: metrics}`` (:func:`compare_metrics`).
+    """
+    import jax
+
+    from ._plant import plant_from_config
+    from ._simulate import simulate
+
+    if cfg.sim.precision == "float64" and not jax.config.jax_enable_x64:
+        jax.config.update("jax_enable_x64", True)
+    plant = plant_from_config(cfg)
+    n = cfg.sim.n_steps
+    se = cfg.sim.save_every
+    if se is None:  # the comparison needs samples: the largest divisor of n up to 10
+        se = max(d for d in range(1, 11) if n % d == 0)
+    results, trajs = {}, {}
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        for mode in modes:
+            opts = dataclasses.replace(cfg.sim, mode=mode, save_every=se)
+            sol = jax.block_until_ready(simulate(cfg.scenario, opts, plant=plant))
+            results[mode] = compare_metrics(sol, cfg.sim.horizon)
+            trajs[mode] = jax.tree.map(np.asarray, sol.trajectory)
+    seen = set()
+    for w in caught:
+        if str(w.message) not in seen:
+            seen.add(str(w.message))
+            print(f"auvjax: warning: {w.message}", file=sys.stderr)
+    table = markdown_table(results)
+    if outdir is not None:
+        from ._cli_simulate import resolved_sections
+        from ._config import to_toml
+
+        outdir = _FsPath(outdir)
+        outdir.mkdir(parents=True, exist_ok=True)
+        (outdir / "compare.json").write_text(json.dumps(results, indent=2, allow_nan=False) + "\n")
+        head = [f"# Controller modes compared{f' on scenario `{name}`' if name else ''}", "",
+                "Plant: " + ", ".join(_plant_lines(cfg)) + ".", "",
+                f"Horizon {cfg.sim.horizon:g} s, dt = {cfg.sim.dt:g} s, {cfg.sim.precision}; "
+                f"peaks and `unproduced` on samples every {se} steps, the rest every step.", ""]
+        notes = ["", "`max_dtau_v` is the largest |tau_v(t+dt) - tau_v(t)|/dt of the commanded "
+                 "sway force over the run: the hard switch jumps there (and so does a "
+                 "told failure, which forces f to 1), the smooth transition does not. "
+                 "`unproduced` is the sway effort the plant did not deliver "
+                 "(speed-dependent thruster, saturation, failure).", ""]
+        (outdir / "compare.md").write_text("\n".join(head) + "\n" + table + "\n" + "\n".join(notes))
+        (outdir / "config.toml").write_text(to_toml(resolved_sections(cfg)))
+        if figures:
+            write_figures(trajs, cfg.scenario, outdir, cfg.sim.horizon,
+                          f" ({name})" if name else "")
+    echo(table)
+    diverged = [m for m, r in results.items() if r["status"] != "ok"]
+    if diverged:
+        print("auvjax: warning: diverged: " + ", ".join(
+            f"{m} ({results[m]['status']} at t = {results[m]['t_end']} s)" for m in diverged),
+            file=sys.stderr)
+    if outdir is not None:
+        echo(f"outputs in {outdir}")
+    return results
+
+
+def _main(args) -> int:
+    from ._cli import config_from_args
+
+    cfg = config_from_args(args)
+    compare(cfg, args.out, figures=not args.no_figures, name=args.scenario)
+    return 0
+
+
+def register(subparsers) -> None:
+    """Add ``compare`` to the ``auvjax`` command line."""
+    import argparse
+
+    from ._cli import add_config_args
+
+    p = subparsers.add_parser(
+        "compare", help="run the four controller modes on one plant condition",
+        description="Run the modes transition, switch, under and full on one scenario "
+        "and plant (see `auvjax scenarios`, and the [plant] keys of `auvjax simulate "
+        "--help`) and write DIR/compare.json, DIR/compare.md and overlaid figures.",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    add_config_args(p)
+    p.add_argument("--out", metavar="DIR", default="out/compare",
+                   help="output directory (default: out/compare)")
+    p.add_argument("--no-figures", action="store_true", help="do not write the figures")
+    p.set_defaults(func=_main)

@@ -1,0 +1,117 @@
+"""From validated config sections to the pytrees of a run: the scenario and options,
+and the plant of the ``[plant]`` section."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from .._checks import check_scenario
+from .._errors import ConfigError
+from .._options import SimOptions, check_options
+from .._path import Circle, Line, Polynomial, Waypoints, eta_from_s
+from .._scenario import Scenario
+from .._state import State
+from .._transition import Transition
+from .._vehicle import TABLE1, VehicleParams
+from ..controllers.paper_laws import Gains, Reference
+from ..plants.realistic import Current, LateralThruster, RealisticPlant, perturb_vehicle
+from .schema import SCHEMA
+
+__all__ = ["build_path", "build_scenario", "plant_from_config", "plant_errors"]
+
+INF = math.inf
+
+
+def _plant_error(name, msg):
+    return ConfigError(f"plant.{name} {msg}")
+
+
+def plant_errors(cfg) -> dict:
+    """``{Table 1 name: relative error}`` of the ``[plant]`` section's non-zero
+    ``error_*`` (the model error of the plant against the controller's vehicle)."""
+    return {k: cfg["plant"][f"error_{k}"] for k in TABLE1 if cfg["plant"][f"error_{k}"] != 0.0}
+
+
+def build_path(p: dict):
+    """The path object described by a validated ``[path]`` section."""
+    t = p["type"]
+    if t == "polynomial":
+        return Polynomial(tuple(p["a"]), tuple(p["b"]))
+    if t == "line":
+        return Line(p["x0"], p["y0"], p["heading"])
+    if t == "circle":
+        if p["R"] <= 0:
+            raise ConfigError(f"path.R must be > 0, got {p['R']!r}")
+        if p["direction"] not in (1.0, -1.0):
+            raise ConfigError(f"path.direction must be 1 or -1, got {p['direction']!r}")
+        return Circle(p["x_c"], p["y_c"], p["R"], p["direction"])
+    try:
+        return Waypoints.through(p["waypoints"])
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+
+
+def build_scenario(sec: dict):
+    """``(Scenario, SimOptions)`` of validated sections (``ConfigError`` naming the
+    field for a value the schema alone cannot judge)."""
+    path = build_path(sec["path"])
+    ini = sec["initial"]
+    eta0 = 0.0 if ini["s"] == 0.0 else float(eta_from_s(path, ini["s"], eta_guess=0.0))
+    scenario = Scenario(
+        vehicle=VehicleParams(**sec["vehicle"]),
+        gains=Gains(**sec["gains"]),
+        transition=Transition(**sec["transition"]),
+        reference=Reference(**sec["reference"]),
+        initial=State(eta=eta0, **ini),
+        path=path,
+        abs_eps=sec["path"]["abs_eps"],
+    )
+    s = sec["sim"]
+    sim = SimOptions(dt=s["dt"], horizon=s["horizon"], save_every=s["save_every"],
+                     mode=s["mode"], precision=s["precision"], max_error=s["max_error"],
+                     derivatives=s["derivatives"])
+    try:
+        check_scenario(scenario)
+        _check_sim_without_x64(sim)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+    return scenario, sim
+
+
+def _check_sim_without_x64(sim):
+    # precision is validated by the schema; the x64 switch is the runner's business
+    check_options(dataclasses.replace(sim, precision=None))
+
+
+def plant_from_config(cfg):
+    """The plant of a :class:`auvjax.Config`'s ``[plant]`` section, or ``None`` when
+    every effect is off (the nominal plant, the paper's perfect world)."""
+    p = cfg["plant"]
+    defaults = {k: v[0] for k, v in SCHEMA["plant"].items()}
+    if all(p[k] == defaults[k] for k in p):
+        return None
+    for key in TABLE1:
+        e = p[f"error_{key}"]
+        if not e > -1.0:
+            raise _plant_error(f"error_{key}", f"must be > -1 (a relative error), got {e!r}")
+    if p["failure"] != "none" and p["failure_time"] < 0:
+        raise _plant_error("failure_time", f"must be >= 0 [s], got {p['failure_time']!r}")
+    for k in ("tau_u_max", "tau_v_max", "tau_r_max", "lateral_u_half"):
+        if p[k] < 0:
+            raise _plant_error(k, f"must be >= 0 (0 = off), got {p[k]!r}")
+    vehicle = perturb_vehicle(cfg.scenario.vehicle, plant_errors(cfg))
+    off = lambda x: INF if x == 0.0 else x  # noqa: E731
+    plant = RealisticPlant(
+        vehicle=vehicle,
+        current=Current(**{f: p[f"current_{f}"] for f in Current._fields}),
+        tau_max=(off(p["tau_u_max"]), off(p["tau_v_max"]), off(p["tau_r_max"])),
+        lag=(p["lag_u"], p["lag_v"], p["lag_r"]),
+        lateral=LateralThruster(u_half=off(p["lateral_u_half"]),
+                                exponent=p["lateral_exponent"], eta_min=p["lateral_eta_min"]),
+        t_fail=INF if p["failure"] == "none" else p["failure_time"],
+        saturation=p["saturation"],
+        told=p["failure"] == "told",
+    )
+    plant.check(dt=cfg.sim.dt)
+    return plant

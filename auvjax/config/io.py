@@ -1,0 +1,137 @@
+"""TOML configuration: one validated boundary between files/CLI and the pytrees.
+
+A config is a TOML document of sections; every key has a default, a type and a line
+of documentation in :data:`auvjax.SCHEMA`. :func:`load_config` merges defaults, TOML
+files (in order) and ``section.key=value`` overrides, validates every value, and builds
+the :class:`auvjax.Scenario` and :class:`auvjax.SimOptions`
+(:mod:`auvjax.config.build`). Errors are :class:`auvjax.ConfigError` (a ``ValueError``)
+with a one-line message naming the field.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from typing import Any, Iterable
+
+from .._errors import ConfigError
+from .build import build_scenario
+from .schema import PATH_KEYS, SCHEMA, check_value, toml_value
+
+__all__ = ["Config", "load_config", "parse_override", "to_toml", "applicable_sections"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Config:
+    """A validated configuration.
+
+    Attributes:
+        sections: every section as a plain dict of validated values (defaults filled).
+        scenario: the :class:`auvjax.Scenario` it describes.
+        sim: the :class:`auvjax.SimOptions` it describes.
+    """
+
+    sections: dict
+    scenario: Any
+    sim: Any
+
+    def __getitem__(self, section):
+        return self.sections[section]
+
+
+def parse_override(text: str):
+    """Parse ``section.key=value``; the value is read as TOML (bare words as strings)."""
+    if "=" not in text or "." not in text.split("=", 1)[0]:
+        raise ConfigError(f"--set expects section.key=value, got {text!r}")
+    lhs, raw = text.split("=", 1)
+    section, key = lhs.strip().split(".", 1)
+    try:
+        value = tomllib.loads(f"v = {raw.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw.strip()
+    return section, key, value
+
+
+def _read_toml(path) -> dict:
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except OSError as exc:
+        raise ConfigError(f"cannot read config file {str(path)!r}: {exc.strerror or exc}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"config file {str(path)!r} is not valid TOML: {exc}") from None
+
+
+def _merge(target: dict, doc: dict, origin: str):
+    for section, table in doc.items():
+        if section not in SCHEMA:
+            raise ConfigError(
+                f"{origin}: unknown section [{section}]; valid sections: {', '.join(SCHEMA)}"
+            )
+        if not isinstance(table, dict):
+            raise ConfigError(f"{origin}: [{section}] must be a table, got {table!r}")
+        for key, value in table.items():
+            if key not in SCHEMA[section]:
+                raise ConfigError(
+                    f"{origin}: unknown key {section}.{key}; valid keys of [{section}]: "
+                    f"{', '.join(SCHEMA[section])}"
+                )
+            target.setdefault(section, {})[key] = value
+
+
+def load_config(files: Iterable = (), overrides: Iterable[str] = (), doc: dict | None = None) -> Config:
+    """Build a validated :class:`Config`.
+
+    Args:
+        files: TOML files, applied in order (later ones win).
+        overrides: ``section.key=value`` strings, applied last.
+        doc: an extra already-parsed TOML mapping, applied after the files.
+    """
+    given: dict = {}
+    for f in files:
+        _merge(given, _read_toml(f), str(f))
+    if doc:
+        _merge(given, doc, "config")
+    for text in overrides:
+        section, key, value = parse_override(text)
+        _merge(given, {section: {key: value}}, "--set")
+
+    sections = {}
+    for section, keys in SCHEMA.items():
+        vals = {}
+        for key, (default, kind, _doc) in keys.items():
+            raw = given.get(section, {}).get(key, default)
+            vals[key] = check_value(section, key, raw, kind)
+        sections[section] = vals
+    ptype = sections["path"]["type"]
+    stray = set(given.get("path", {})) - PATH_KEYS[ptype] - {"type", "abs_eps"}
+    if stray:
+        raise ConfigError(
+            f"path.{sorted(stray)[0]} does not apply to path.type = {ptype!r} (its keys: "
+            f"{', '.join(sorted(PATH_KEYS[ptype]))})"
+        )
+    scenario, sim = build_scenario(sections)
+    return Config(sections=sections, scenario=scenario, sim=sim)
+
+
+def applicable_sections(sections: dict) -> dict:
+    """A copy of ``sections`` without the ``[path]`` keys of the other path types,
+    which :func:`load_config` rejects: what a resolved config file should hold."""
+    out = {k: dict(v) for k, v in sections.items()}
+    path = out.get("path")
+    if path is not None and path.get("type") in PATH_KEYS:
+        other = set().union(*PATH_KEYS.values()) - PATH_KEYS[path["type"]]
+        out["path"] = {k: v for k, v in path.items() if k not in other}
+    return out
+
+
+def to_toml(sections: dict) -> str:
+    """Write ``{section: {key: value}}`` as TOML that :func:`load_config` reads back
+    (inapplicable ``[path]`` keys are left out, see :func:`applicable_sections`)."""
+    sections = applicable_sections(sections)
+    out = []
+    for section, table in sections.items():
+        out.append(f"[{section}]")
+        out += [f"{k} = {toml_value(v)}" for k, v in table.items()]
+        out.append("")
+    return "\n".join(out)

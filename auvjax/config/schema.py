@@ -1,0 +1,270 @@
+"""The configuration schema: every key of every TOML section with its default, its
+type and one line of documentation, and the check of one value against its type.
+
+Defaults of the numbers that have a pytree are read from it (Table 1 from
+:class:`auvjax.VehicleParams`, Table 3 from :class:`auvjax.Gains`, ...), so each
+default is written once.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Iterable
+
+from .._errors import ConfigError
+from .._options import DERIVATIVES, SimOptions
+from .._path import Polynomial
+from .._scenario import paper_initial_state
+from .._transition import MODES, Transition
+from .._vehicle import TABLE1, VehicleParams
+from ..controllers.paper_laws import Gains, Reference
+from ..plants.realistic import Current, LateralThruster
+
+__all__ = ["SCHEMA", "PATH_KEYS", "check_value", "describe_schema", "toml_value"]
+
+_SIM = SimOptions()
+
+
+def _from_defaults(defaults, docs: dict) -> dict:
+    """``{key: (default, "float", doc)}`` with the defaults read from a NamedTuple (class
+    or instance)."""
+    values = defaults._field_defaults if isinstance(defaults, type) else defaults._asdict()
+    return {k: (float(values[k]), "float", doc) for k, doc in docs.items()}
+
+
+# (default, kind, doc). kinds: float, int, str, bool, floats (list), points (list of
+# [x, y]), int? (int or "none"), and choice:a|b|c.
+SCHEMA: dict[str, dict[str, tuple[Any, str, str]]] = {
+    "vehicle": _from_defaults(VehicleParams, {
+        "m": "mass [kg] (Table 1)",
+        "I_z": "yaw inertia [kg m^2]",
+        "X_u": "linear surge damping [kg/s]",
+        "Y_v": "linear sway damping [kg/s]",
+        "N_r": "linear yaw damping [kg m^2/s]",
+        "X_udot": "surge added mass [kg]",
+        "Y_vdot": "sway added mass [kg]",
+        "N_rdot": "yaw added inertia [kg m^2]",
+        "X_uu": "quadratic surge damping X_|u|u [kg/m]",
+        "Y_vv": "quadratic sway damping Y_|v|v [kg/m]",
+        "N_rr": "quadratic yaw damping N_|r|r [kg m^2]",
+        "L": "vehicle length in the look-ahead (6) [m] (notes B3)",
+    }),
+    "gains": _from_defaults(Gains, {
+        "k0": "look-ahead curvature gain (6) [m], > 0",
+        "k1": "virtual-target gain (9) [1/s], > 0",
+        "k2": "course gain (9),(12) [1/s], > 0",
+        "k3": "yaw-rate gain (14) [1/s], > 0",
+        "k4": "surge gain (14) [1/s], > 0",
+        "k5": "side-slip gain (24) [1/s], > 0",
+        "k_u": "transition slack (29) [-], > 0",
+    }),
+    "transition": _from_defaults(Transition, {
+        "u1": "lower speed threshold of (29) [m/s], 0 < u1 < u2",
+        "u2": "upper speed threshold of (29) [m/s] (notes C1)",
+    }),
+    "reference": _from_defaults(Reference, {
+        "u_d": "desired surge speed [m/s], > 0",
+        "beta_d": "desired side-slip (24) [rad] (notes B5)",
+    }),
+    "initial": _from_defaults(paper_initial_state(), {
+        "x": "x(0) [m]",
+        "y": "y(0) [m]",
+        "psi": "heading psi(0) [rad]",
+        "u": "surge speed u(0) [m/s], > 0",
+        "v": "sway speed v(0) [m/s]",
+        "r": "yaw rate r(0) [rad/s]",
+        "s": "arc length of the virtual target s(0) [m]",
+    }),
+    "path": {
+        "type": ("polynomial", "choice:polynomial|line|circle|waypoints", "path family"),
+        "a": (list(Polynomial().a), "floats",
+              "polynomial: x_s coefficients, increasing powers of eta (Table 2)"),
+        "b": (list(Polynomial().b), "floats", "polynomial: y_s coefficients"),
+        "x0": (0.0, "float", "line: start x [m]"),
+        "y0": (0.0, "float", "line: start y [m]"),
+        "heading": (0.0, "float", "line: heading [rad]"),
+        "x_c": (0.0, "float", "circle: centre x [m]"),
+        "y_c": (0.0, "float", "circle: centre y [m]"),
+        "R": (20.0, "float", "circle: radius [m], > 0"),
+        "direction": (1.0, "float", "circle: +1 counter-clockwise, -1 clockwise"),
+        "waypoints": ([[0.0, 0.0], [20.0, 10.0], [40.0, 0.0]], "points",
+                      "waypoints: [[x, y], ...] [m], >= 3 points (quintic spline)"),
+        "abs_eps": (0.0, "float", "smoothing of |c_c| in (6) [1/m], 0 = paper (notes B4)"),
+    },
+    # The simulated vehicle (auvjax._effects.RealisticPlant); every default is "off", and
+    # all off gives the nominal plant: the exact model (2) with ideal actuators.
+    "plant": {
+        "current_speed": (Current().speed, "float", "ocean current speed V_c [m/s] (Fossen 2011 §10.3), "
+                          "0 = none; the controller does not know it"),
+        "current_direction": (Current().direction, "float", "direction beta_c the current flows towards, "
+                              "from the x axis [rad]"),
+        "current_time_amplitude": (Current().time_amplitude, "float", "relative amplitude of V_c's sinusoidal "
+                                   "variation in time [-]"),
+        "current_time_period": (Current().time_period, "float", "its period [s], > 0"),
+        "current_space_amplitude": (Current().space_amplitude, "float", "relative amplitude of V_c's sinusoidal "
+                                    "variation along beta_c (irrotational) [-]"),
+        "current_space_wavelength": (Current().space_wavelength, "float", "its wavelength [m], > 0"),
+        **{f"error_{k}": (0.0, "float", f"model error: plant {k} = vehicle.{k} (1 + this); "
+                          "the controller keeps vehicle.*, > -1")
+           for k in TABLE1},
+        "saturation": ("clip", "choice:clip|tanh", "actuator limit shape: clip (exact "
+                       "below the limit) or tanh (smooth)"),
+        "tau_u_max": (0.0, "float", "surge force limit [N], 0 = unlimited"),
+        "tau_v_max": (0.0, "float", "sway force limit of the lateral thruster [N], 0 = unlimited"),
+        "tau_r_max": (0.0, "float", "yaw torque limit [N m], 0 = unlimited"),
+        "lag_u": (0.0, "float", "first-order actuator time constant, surge [s], 0 = none, "
+                  "else >= sim.dt"),
+        "lag_v": (0.0, "float", "same, sway [s]"),
+        "lag_r": (0.0, "float", "same, yaw [s]"),
+        "lateral_u_half": (0.0, "float", "speed through the water at which the lateral "
+                           "thruster keeps half its thrust [m/s]; 0 = ideal thruster"),
+        "lateral_exponent": (LateralThruster().exponent, "float", "steepness n of eta_v(u) = eta_min + (1 - eta_min)"
+                             " / (1 + (u/u_half)^n) [-], > 0"),
+        "lateral_eta_min": (LateralThruster().eta_min, "float", "residual lateral-thruster efficiency at speed, "
+                            "in [0, 1]"),
+        "failure": ("none", "choice:none|silent|told", "lateral thruster lost at "
+                    "failure_time: silent, or told (controller forced to f = 1)"),
+        "failure_time": (50.0, "float", "time of the lateral thruster failure [s], >= 0"),
+    },
+    "sim": {
+        "dt": (_SIM.dt, "float", "RK4 step [s]"),
+        "horizon": (_SIM.horizon, "float", "simulated time [s]"),
+        "save_every": (_SIM.save_every, "int?", "save every n-th step (none: metrics only)"),
+        "mode": (_SIM.mode, "choice:" + "|".join(MODES), "controller mode"),
+        "precision": ("float64", "choice:float32|float64", "floating-point precision"),
+        "max_error": (_SIM.max_error, "float", "|x_e|,|y_e| bound beyond which a run diverged [m]"),
+        "derivatives": (_SIM.derivatives, "choice:" + "|".join(DERIVATIVES),
+                        "rates of (12): hand-derived (fast) or jax.linearize (definition)"),
+    },
+    # Monte Carlo (auvjax._montecarlo, `auvjax montecarlo`); validated by
+    # auvjax._montecarlo.check_montecarlo. Offsets and headings are taken relative to
+    # the path's Frenet frame at the virtual target's start (initial.s).
+    "montecarlo": {
+        "n": (1000, "int", "number of runs, >= 1"),
+        "seed": (0, "int", "seed of jax.random.key; run i uses fold_in(key, i)"),
+        "chunk": (None, "int?", "runs per compiled batch (none: auto); memory stays flat"),
+        "offset": ("disc", "choice:disc|range|none",
+                   "start position: uniform in a disc/annulus around the path point at "
+                   "s(0), signed cross-track range along its normal, or none (initial.x,y)"),
+        "offset_min": (0.0, "float",
+                       "disc: inner radius [m] (>= 0); range: lowest cross-track offset y_e(0) [m]"),
+        "offset_max": (20.0, "float",
+                       "disc: outer radius [m] (>= offset_min); range: highest y_e(0) [m]"),
+        "heading_ref": ("path", "choice:path|absolute",
+                        "heading range relative to the path heading psi_F at s(0), or absolute"),
+        "heading_min": (-math.pi, "float", "lowest initial heading psi(0) [rad]"),
+        "heading_max": (math.pi, "float", "highest initial heading psi(0) [rad]"),
+        "u0_min": (0.05, "float", "lowest initial surge speed u(0) [m/s], > 0"),
+        "u0_max": (1.0, "float", "highest initial surge speed u(0) [m/s], >= u0_min"),
+        "rel_all": (0.0, "float", "plant: +-relative half-width, uniform, of every Table 1 "
+                    "entry (controller keeps nominal), in [0, 1)"),
+        **{f"rel_{k}": (0.0, "float", f"plant: +-relative uncertainty of {k}; the larger of "
+                        "this and rel_all applies")
+           for k in TABLE1},
+        "converge_tol": (0.1, "float", "a run that reaches the horizon is converged if the "
+                         "final |x_e| and |y_e| are below this [m], else not_converged"),
+        "n_trajectories": (20, "int", "runs (the first ones) re-run with saved trajectories "
+                           "for the figures, >= 0"),
+    },
+    # Gradient tuning (the `tuning` package, `auvjax tune`); validated by
+    # tuning._optimize.settings_from_config. J = mean_i [w_x ISE x_e + w_y ISE y_e +
+    # w_psi ISE psi_e + lambda sum_k int tau_k^2 dt / tau_k_bar^2], diverged runs -> penalty.
+    "tuning": {
+        "w_x": (1.0, "float", "weight of int x_e^2 dt [1/(m^2 s)], >= 0"),
+        "w_y": (1.0, "float", "weight of int y_e^2 dt [1/(m^2 s)], >= 0"),
+        "w_psi": (1.0, "float", "weight of int psi_e^2 dt [1/(rad^2 s)], >= 0"),
+        "lambda": (1.0, "float", "weight of the normalised effort [1/s], >= 0"),
+        "tau_u_bar": (500.0, "float", "surge force normaliser [N] (~ drag at u_d = 2 m/s), > 0"),
+        "tau_v_bar": (100.0, "float", "sway force normaliser [N], > 0"),
+        "tau_r_bar": (100.0, "float", "yaw torque normaliser [N m], > 0"),
+        "penalty": (1e4, "float", "cost of a diverged run (replaces its J_i; no gradient), > 0"),
+        "horizon": (60.0, "float", "simulated time of each training run [s]"),
+        "dt": (0.02, "float", "RK4 step of the training runs [s]"),
+        "precision": ("float64", "choice:float32|float64", "precision of the training runs"),
+        "gradient": ("forward", "choice:forward|reverse",
+                     "forward: jax.jacfwd (cost ~ #params, flat memory); reverse: jax.grad"),
+        "remat": (True, "bool", "reverse only: jax.checkpoint each RK4 step (less memory)"),
+        "batch": (16, "int", "runs per minibatch (fresh draw each step), >= 1"),
+        "steps": (80, "int", "optimiser steps, >= 1"),
+        "seed": (0, "int", "PRNG seed (held-out batch, minibatches)"),
+        "learning_rate": (0.05, "float", "Adam step size on the log-parameters, > 0"),
+        "lr_final": (0.1, "float", "cosine schedule: final rate / initial rate, in (0, 1]"),
+        "clip_norm": (1000.0, "float", "clip the gradient's global norm to this, > 0"),
+        "eval_every": (10, "int", "evaluate the held-out batch every this many steps, >= 1"),
+        "heldout": (64, "int", "size of the fixed held-out batch, >= 1"),
+        "checkpoint_every": (10, "int", "write DIR/checkpoint every this many steps, >= 1"),
+        "tune": (",".join(Gains._fields), "str",
+                 "comma-separated names to tune among k0..k5, k_u, u1, u2, L"),
+    },
+}
+
+PATH_KEYS = {
+    "polynomial": {"a", "b"},
+    "line": {"x0", "y0", "heading"},
+    "circle": {"x_c", "y_c", "R", "direction"},
+    "waypoints": {"waypoints"},
+}
+
+
+def check_value(section, key, value, kind):
+    name = f"{section}.{key}"
+    if kind == "float":
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{name}: expected a number, got {value!r} ({type(value).__name__})")
+        value = float(value)
+        if not math.isfinite(value):
+            raise ConfigError(f"{name} must be finite, got {value!r}")
+        return value
+    if kind == "int" or kind == "int?":
+        if kind == "int?" and (value is None or (isinstance(value, str) and value.lower() == "none")):
+            return None
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{name}: expected an integer, got {value!r} ({type(value).__name__})")
+        return value
+    if kind == "str":
+        if not isinstance(value, str):
+            raise ConfigError(f"{name}: expected a string, got {value!r}")
+        return value
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise ConfigError(f"{name}: expected true or false, got {value!r}")
+        return value
+    if kind.startswith("choice:"):
+        choices = kind[len("choice:"):].split("|")
+        if value not in choices:
+            raise ConfigError(f"{name} must be one of {', '.join(choices)}; got {value!r}")
+        return value
+    if kind == "floats":
+        if not isinstance(value, list) or not value:
+            raise ConfigError(f"{name}: expected a non-empty list of numbers, got {value!r}")
+        return [check_value(section, f"{key}[{i}]", v, "float") for i, v in enumerate(value)]
+    if kind == "points":
+        if not isinstance(value, list) or not all(isinstance(p, list) and len(p) == 2 for p in value):
+            raise ConfigError(f"{name}: expected a list of [x, y] pairs, got {value!r}")
+        return [[check_value(section, f"{key}[{i}]", c, "float") for c in p]
+                for i, p in enumerate(value)]
+    raise AssertionError(kind)
+
+
+def describe_schema(sections: Iterable[str] | None = None) -> str:
+    """Every key with its default and documentation, for ``--help``."""
+    lines = []
+    for section in sections or SCHEMA:
+        lines.append(f"[{section}]")
+        for key, (default, _kind, doc) in SCHEMA[section].items():
+            lines.append(f"  {key} = {toml_value(default)}  # {doc}")
+    return "\n".join(lines)
+
+
+def toml_value(v) -> str:
+    if v is None:
+        return '"none"'
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return f'"{v}"'
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, list):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    return str(v)

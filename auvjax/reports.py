@@ -1,0 +1,215 @@
+"""Reports: the JSON-safe summary of one run, the metrics of a comparison of runs and
+their Markdown table. Nothing here runs a simulation."""
+
+from __future__ import annotations
+
+import math
+from typing import Optional
+
+import numpy as np
+
+from ._status import REASONS, STATUS
+from ._transition import switch_speed, transition_speeds
+
+__all__ = ["summarize", "compare_metrics", "markdown_table", "COMPARE_MODES", "ROWS"]
+
+
+def _num(x) -> Optional[float]:
+    """A JSON-safe float: None for NaN/inf or a missing value."""
+    if x is None:
+        return None
+    v = float(np.asarray(x))
+    return v if math.isfinite(v) else None
+
+
+def _first_time(t, u, hit, u_star):
+    """First time where ``hit`` holds, refined by interpolating ``u`` to ``u_star``.
+
+    f depends on the state only through u, so its crossing time is where u crosses
+    the threshold speed; u is smooth, so linear interpolation between the two
+    bracketing samples is accurate to O(h^2 u'').
+    """
+    idx = np.flatnonzero(hit)
+    if idx.size == 0:
+        return None
+    i = int(idx[0])
+    if i == 0:
+        return float(t[0])
+    ua, ub = float(u[i - 1]), float(u[i])
+    if u_star is not None and ua != ub and min(ua, ub) <= u_star <= max(ua, ub):
+        return float(t[i - 1] + (u_star - ua) / (ub - ua) * (t[i] - t[i - 1]))
+    return float(t[i])
+
+
+def summarize(solution, scenario, options=None) -> dict:
+    """A JSON-safe summary of one (unbatched) run.
+
+    Args:
+        solution: the :class:`auvjax.Solution`.
+        scenario: the :class:`auvjax.Scenario` it ran.
+        options: its :class:`auvjax.SimOptions` (for the mode; default ``transition``).
+
+    Returns:
+        A dict of floats, strings, bools and None (never NaN):
+
+        * ``status``, ``diverged``, ``reason`` (None if ok), ``t_end`` [s], ``mode``,
+          ``samples`` (number of saved samples; 0 when ``save_every`` is None, and
+          then the transition times are None).
+        * ``final_errors``: x_e [m], y_e [m], psi_e [rad] at the run's final state
+          (for a diverged run, the state it was frozen in).
+        * ``transition``: ``start`` = first time f > 0, ``end`` = first time f >= 1
+          after it (None if never) [s], ``fully_actuated_end`` = end of the purely
+          fully-actuated stage f = 0 (= ``start``; None if the run never leaves it),
+          and ``u_start``, ``u_end``, the threshold speeds of (29) [m/s]. Times are
+          found on the saved samples and refined by interpolating u.
+        * ``max_abs_beta``: ``value`` [rad] and ``t`` [s].
+        * ``max_abs_tau``: ``tau_u`` [N], ``tau_v`` [N], ``tau_r`` [N m].
+        * ``max_dV2``: ``abs``, the largest step increase of V2 (13) (every RK4 step),
+          ``rel`` = abs / V2(0), and ``V2_0``.
+
+        Peaks are over the saved samples with t <= t_end (over every step if nothing
+        was saved).
+    """
+    status = STATUS[int(np.asarray(solution.status))]
+    t_end = _num(solution.t_end)
+    fo = solution.final_output
+    m = solution.metrics
+    mode = getattr(options, "mode", "transition") or "transition"
+    u1 = float(np.asarray(scenario.transition.u1))
+    u2 = float(np.asarray(scenario.transition.u2))
+    k_u = float(np.asarray(scenario.gains.k_u))
+    if mode == "switch":
+        u_lo = u_hi = float(switch_speed(scenario.transition))
+    else:
+        u_lo, u_hi = transition_speeds(u1, u2, k_u)
+
+    out = {
+        "status": status,
+        "diverged": status != "ok",
+        "reason": REASONS.get(status),
+        "t_end": t_end,
+        "mode": mode,
+        "final_errors": {k: _num(getattr(fo, k)) for k in ("x_e", "y_e", "psi_e")},
+    }
+    V2_0 = _num(m.V2_0)
+    dV2 = _num(m.max_dV2)
+    out["max_dV2"] = {"abs": dV2, "rel": (dV2 / V2_0) if (dV2 is not None and V2_0) else None,
+                      "V2_0": V2_0}
+
+    traj = solution.trajectory
+    out["samples"] = 0 if traj is None else int(np.shape(traj.t)[0])
+    if traj is None:
+        out["transition"] = {"start": None, "end": None, "fully_actuated_end": None,
+                             "u_start": u_lo, "u_end": u_hi}
+        out["max_abs_beta"] = {"value": _num(m.max_abs_beta), "t": None}
+        out["max_abs_tau"] = {k: _num(getattr(m, f"max_abs_{k}")) for k in
+                              ("tau_u", "tau_v", "tau_r")}
+        return out
+
+    t = np.asarray(traj.t, dtype=float)
+    keep = t <= (t_end if t_end is not None else np.inf) + 1e-9 * max(1.0, abs(t_end or 0.0))
+    t = t[keep]
+    a = {k: np.asarray(getattr(traj, k), dtype=float)[keep] for k in
+         ("u", "f", "beta", "tau_u", "tau_v", "tau_r")}
+    start = _first_time(t, a["u"], a["f"] > 0, u_lo)
+    end = None
+    if start is not None:
+        # search from the sample before the first f > 0, so that a jump straight to
+        # f = 1 (mode switch) is interpolated within the same bracket
+        j = max(int(np.flatnonzero(a["f"] > 0)[0]) - 1, 0)
+        end = _first_time(t[j:], a["u"][j:], a["f"][j:] >= 1, u_hi)
+    out["transition"] = {"start": start, "end": end, "fully_actuated_end": start,
+                         "u_start": u_lo, "u_end": u_hi}
+    ib = int(np.argmax(np.abs(a["beta"])))
+    out["max_abs_beta"] = {"value": _num(abs(a["beta"][ib])), "t": _num(t[ib])}
+    out["max_abs_tau"] = {k: _num(np.max(np.abs(a[k]))) for k in ("tau_u", "tau_v", "tau_r")}
+    return out
+
+
+#: The modes compared, in table order.
+COMPARE_MODES = ("transition", "switch", "under", "full")
+
+#: ``(key, label)`` of the table rows, in order.
+ROWS = (
+    ("status", "status"),
+    ("t_end", "t_end [s]"),
+    ("ise_x_e", "ISE x_e [m^2 s]"),
+    ("ise_y_e", "ISE y_e [m^2 s]"),
+    ("ise_psi_e", "ISE psi_e [rad^2 s]"),
+    ("final_abs_x_e", "final abs x_e [m]"),
+    ("final_abs_y_e", "final abs y_e [m]"),
+    ("final_abs_psi_e", "final abs psi_e [rad]"),
+    ("late_ise_y_e", "ISE y_e, t >= T/3 [m^2 s]"),
+    ("late_peak_abs_y_e", "peak abs y_e, t >= T/3 [m]"),
+    ("late_peak_abs_psi_e", "peak abs psi_e, t >= T/3 [rad]"),
+    ("effort_u", "effort int tau_u^2 [N^2 s]"),
+    ("effort_v", "effort int tau_v^2 [N^2 s]"),
+    ("effort_r", "effort int tau_r^2 [N^2 m^2 s]"),
+    ("max_abs_tau_v", "peak abs tau_v commanded [N]"),
+    ("max_abs_tau_v_act", "peak abs tau_v produced [N]"),
+    ("max_dtau_v", "max_dtau_v: max abs d tau_v / dt [N/s]"),
+    ("unproduced_v", "unproduced sway int (tau_v - tau_v_act)^2 [N^2 s]"),
+)
+
+
+def _trapz(y, t):
+    if y.size < 2:
+        return 0.0
+    return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
+
+
+def compare_metrics(sol, horizon: float) -> dict:
+    """The comparison metrics of one run with a saved trajectory (JSON-safe dict).
+
+    From :class:`auvjax.Metrics` (every RK4 step): ``ise_*`` (tracking ISE), ``effort_*``
+    (integral of the squared commanded force/torque), ``max_abs_tau_v`` (commanded) and
+    ``max_dtau_v``, the largest ``|tau_v(t + dt) - tau_v(t)| / dt`` of the commanded sway
+    force [N/s]: the smoothness of the switch or transition. The final errors at the
+    last valid state. From the saved samples (every ``sim.save_every`` steps, up to
+    ``t_end``, trapezoidal integrals): the tracking once the initial approach is over,
+    ``late_*`` over ``t >= horizon / 3`` (the ISE of y_e and the peaks of |y_e|, |psi_e|;
+    the whole-run ISE is dominated by the initial offset), the peak produced
+    ``|tau_v_act|`` and ``unproduced_v``, the integral of ``(tau_v - tau_v_act)^2``: the
+    sway effort commanded but not delivered by the plant.
+
+    Args:
+        sol: the :class:`auvjax.Solution` (with a trajectory).
+        horizon: the run's ``sim.horizon`` [s].
+    """
+    m, fo, tr = sol.metrics, sol.final_output, sol.trajectory
+    out = {"status": STATUS[int(np.asarray(sol.status))], "t_end": _num(sol.t_end)}
+    for k in ("ise_x_e", "ise_y_e", "ise_psi_e", "effort_u", "effort_v", "effort_r",
+              "max_abs_tau_v", "max_dtau_v"):
+        out[k] = _num(getattr(m, k))
+    for k in ("x_e", "y_e", "psi_e"):
+        out[f"final_abs_{k}"] = _num(abs(float(np.asarray(getattr(fo, k)))))
+    t = np.asarray(tr.t, dtype=float)
+    keep = t <= (out["t_end"] if out["t_end"] is not None else np.inf) + 1e-9 * max(1.0, t[-1])
+    t = t[keep]
+    a = {k: np.asarray(getattr(tr, k), dtype=float)[keep]
+         for k in ("y_e", "psi_e", "tau_v", "tau_v_act")}
+    late = t >= horizon / 3.0
+    for k in ("y_e", "psi_e"):
+        out[f"late_peak_abs_{k}"] = _num(np.max(np.abs(a[k][late]))) if late.any() else None
+    out["late_ise_y_e"] = _num(_trapz(a["y_e"][late] ** 2, t[late])) if late.any() else None
+    out["max_abs_tau_v_act"] = _num(np.max(np.abs(a["tau_v_act"])))
+    out["unproduced_v"] = _num(_trapz((a["tau_v"] - a["tau_v_act"]) ** 2, t))
+    return out
+
+
+def _cell(v) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, str):
+        return v
+    return f"{v:.4g}"
+
+
+def markdown_table(results: dict) -> str:
+    """The metrics of :func:`compare_metrics` per mode as a Markdown table."""
+    modes = list(results)
+    lines = ["| metric | " + " | ".join(f"`{m}`" for m in modes) + " |",
+             "|---|" + "---:|" * len(modes)]
+    for key, label in ROWS:
+        lines.append(f"| {label} | " + " | ".join(_cell(results[m].get(key)) for m in modes) + " |")
+    return "\n".join(lines)
