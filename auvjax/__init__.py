@@ -62,6 +62,7 @@ from ._transition import transition_factor as transition_factor
 from ._transition import transition_speeds as transition_speeds
 from ._vehicle import TABLE1 as TABLE1
 from ._vehicle import VehicleParams as VehicleParams
+from ._vehicle import hull_outline as hull_outline
 from ._vehicle import body_accelerations as body_accelerations
 from ._vehicle import kinematics as kinematics
 from .batch import DEFAULT_MAX_CHUNK as DEFAULT_MAX_CHUNK

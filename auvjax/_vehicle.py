@@ -5,8 +5,9 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import jax.numpy as jnp
+import numpy as np
 
-__all__ = ["VehicleParams", "TABLE1", "kinematics", "body_accelerations"]
+__all__ = ["VehicleParams", "TABLE1", "kinematics", "body_accelerations", "hull_outline"]
 
 
 class VehicleParams(NamedTuple):
@@ -95,3 +96,14 @@ def body_accelerations(vp: VehicleParams, u, v, r, tau_u, tau_v, tau_r):
     v_dot = (tau_v - vp.m_u * u * r - vp.d_v(v) * v) / vp.m_v
     r_dot = (tau_r + vp.m_uv * u * v - vp.d_r(r) * r) / vp.m_r
     return u_dot, v_dot, r_dot
+
+
+def hull_outline(L):
+    """A torpedo-like outline of length L in the body frame (x forward) [m], for
+    drawing: a closed ``(50, 2)`` polygon."""
+    th = np.linspace(0.0, np.pi, 25)
+    xs = 0.5 * L * np.cos(th)
+    half = 0.09 * L * np.sin(th) ** 0.6
+    nose = xs > 0.25 * L  # taper the bow to a point
+    half = np.where(nose, half * np.sqrt(np.clip((0.5 * L - xs) / (0.25 * L), 0, 1)), half)
+    return np.concatenate([np.stack([xs, half], 1), np.stack([xs[::-1], -half[::-1]], 1)])

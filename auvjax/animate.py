@@ -2,7 +2,7 @@
 
 One frame shows, for every run:
 
-* the vehicle as a hull polygon (:func:`auvjax.plots.hull`) at ``(x, y)`` rotated by
+* the vehicle as a hull polygon (:func:`auvjax.hull_outline`) at ``(x, y)`` rotated by
   ``psi`` (1), drawn larger than the true length ``L`` so that it is visible at the
   path's scale (the factor is stated in the legend);
 * the virtual target ``P = p(eta)`` (Sec. 2, notes B8) and the LOS point
@@ -26,15 +26,10 @@ from typing import Optional, Sequence
 import jax
 import jax.numpy as jnp
 import numpy as np
-from matplotlib.animation import FuncAnimation, PillowWriter
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
-from matplotlib.patches import Polygon, Rectangle
-
 from ._guidance import look_ahead
 from ._path import path_point
 from .controllers.paper import Trajectory
-from .plots import hull
+from ._vehicle import hull_outline
 
 __all__ = ["animate_runs", "frame_indices", "guidance_points", "load_trajectory",
            "DEFAULT_FPS", "DEFAULT_MAX_FRAMES"]
@@ -151,6 +146,10 @@ def animate_runs(trajectories: Sequence, scenario, out, fps: int = DEFAULT_FPS,
         ``{"path", "frames", "fps", "every", "hull_scale", "runs", "size"}``
         (``size`` = (width, height) in pixels).
     """
+    from matplotlib.animation import FuncAnimation, PillowWriter
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Polygon, Rectangle
 
     out = _FsPath(out)
     if out.suffix.lower() != ".gif":
@@ -177,7 +176,7 @@ def animate_runs(trajectories: Sequence, scenario, out, fps: int = DEFAULT_FPS,
     extent = max(np.ptp(allx), np.ptp(ally), 1e-6)
     Ld = float(hull_length) if hull_length is not None else max(L, 0.06 * extent)
     scale = Ld / L
-    hull_xy = hull(Ld)
+    hull_xy = hull_outline(Ld)
     k = len(runs)
     many = k > 8
     colors = [f"C{i % 10}" for i in range(k)]

@@ -33,6 +33,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
 
 from ._transition import Transition, transition_factor
+from ._vehicle import hull_outline
 
 __all__ = [
     "fig_transition",
@@ -46,7 +47,6 @@ __all__ = [
     "write_paper_figures",
     "write_compare_figures",
     "path_samples",
-    "hull",
     "DPI",
 ]
 
@@ -122,16 +122,6 @@ def fig_transition(u1: float, u2: float, k_us: Iterable[float] = (1.0, 0.5),
     return fig
 
 
-def hull(L):
-    """A torpedo-like outline of length L in the body frame (x forward) [m]."""
-    th = np.linspace(0.0, np.pi, 25)
-    xs = 0.5 * L * np.cos(th)
-    half = 0.09 * L * np.sin(th) ** 0.6
-    nose = xs > 0.25 * L  # taper the bow to a point
-    half = np.where(nose, half * np.sqrt(np.clip((0.5 * L - xs) / (0.25 * L), 0, 1)), half)
-    return np.concatenate([np.stack([xs, half], 1), np.stack([xs[::-1], -half[::-1]], 1)])
-
-
 def fig_path(traj, path_xy, target_xy=None, L: float = 2.0, snapshot_every: float = 10.0,
              hull_length: Optional[float] = None, t_end: Optional[float] = None) -> Figure:
     """Fig. 4: reference path and vehicle path (x, y) [m] with oriented hull snapshots.
@@ -160,7 +150,7 @@ def fig_path(traj, path_xy, target_xy=None, L: float = 2.0, snapshot_every: floa
     ax.plot(x, y, "C0", lw=1.6, label="vehicle path", zorder=2)
     ax.plot(px, py, "k--", lw=1.0, label="reference path", zorder=3)
     Ld = float(hull_length) if hull_length is not None else max(float(L), 0.04 * extent)
-    hull = hull(Ld)
+    hull = hull_outline(Ld)
     if t.size:
         snaps = np.unique(np.searchsorted(t, np.arange(t[0], t[-1] + 1e-9, snapshot_every)))
         snaps = snaps[snaps < t.size]

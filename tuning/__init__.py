@@ -12,6 +12,9 @@ Example:
     >>> res = tuning.tune(cfg, tuning.settings_from_config(cfg))  # doctest: +SKIP
 """
 
+from ._cli import loss_figure as loss_figure
+from ._cli import run_command as run_command
+from ._cli import write_outputs as write_outputs
 from ._cost import CostAux as CostAux
 from ._cost import CostModel as CostModel
 from ._cost import CostWeights as CostWeights

@@ -30,7 +30,7 @@ import math
 import os
 import time
 
-__all__ = ["run", "write_outputs"]
+__all__ = ["run_command", "write_outputs", "loss_figure"]
 
 
 def _pct(before, after):
@@ -121,8 +121,7 @@ def _figures(cfg, result, figdir):
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from auvjax import plant_from_config, simulate
-    from auvjax._path import path_point
+    from auvjax import path_point, plant_from_config, simulate
 
     os.makedirs(figdir, exist_ok=True)
     fig = loss_figure(result)
@@ -181,7 +180,7 @@ def jax_tree_floats(sc):
 
 def write_outputs(out_dir, cfg, result, converge_tol=0.1, figures=True) -> dict:
     """Write gains.toml, gains.json, history.csv, report.json and figures/."""
-    from auvjax._config import to_toml
+    from auvjax import to_toml
 
     from ._params import sections_of
 
@@ -216,19 +215,12 @@ def write_outputs(out_dir, cfg, result, converge_tol=0.1, figures=True) -> dict:
     return report
 
 
-def run(args) -> int:
-    """Entry point of ``auvjax tune`` (see :mod:`auvjax._cli_tune`)."""
-    from auvjax._cli_montecarlo import apply_cpu_devices
-
-    apply_cpu_devices(args)  # before JAX starts: a batch is split over the devices
-
-    from auvjax._cli import config_from_args
-
-    from ._optimize import settings_from_config, tune
-
+def run_command(cfg, args) -> int:
+    """``auvjax tune`` (its parser is :mod:`auvjax.cli.tune`): tune ``cfg`` with the
+    options ``args`` (steps, batch, seed, tune, out, resume, stop_after, no_progress,
+    no_figures) and write the outputs."""
     if args.stop_after is not None and args.stop_after < 1:
         raise ValueError(f"--stop-after must be >= 1, got {args.stop_after}")
-    cfg = config_from_args(args)
     settings = settings_from_config(cfg, steps=args.steps, batch=args.batch, seed=args.seed,
                                     tune=args.tune)
     os.makedirs(args.out, exist_ok=True)

@@ -41,9 +41,9 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.sharding import PartitionSpec as P
 
-from auvjax import SimOptions, cast, plant_of_run, simulate
-from auvjax._effects import plant_context
+from auvjax import STATUS, SimOptions, cast, plant_context, plant_of_run, shard_runs, simulate
 
 from ._sampling import Batch
 
@@ -151,10 +151,6 @@ def _sharded(fn, devices: tuple):
     """
     if len(devices) == 1:
         return fn
-    from jax.sharding import PartitionSpec as P
-
-    from auvjax._montecarlo import shard_runs
-
     return shard_runs(fn, devices, (P(), P("batch"), P(), P()))[0]
 
 
@@ -264,10 +260,6 @@ class CostModel:
         λ) and the ISEs, the ``diverged`` fraction, the ``converged`` fraction (reached
         the horizon with final ``|x_e|, |y_e| < converge_tol`` [m]) and counts by status.
         """
-        import numpy as np
-
-        from auvjax import STATUS
-
         t = jax.tree.map(np.asarray, self.run_terms(theta, batch))
         aux = _summary(jax.tree.map(jnp.asarray, t), self.weights, jnp.int32(0))
         out = {k: float(v) for k, v in aux._asdict().items() if k != "bad_grad"}

@@ -32,8 +32,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from auvjax import SimOptions, plant_of_config
-from auvjax._config import ConfigError
+from auvjax import ConfigError, SimOptions, check_options, plant_errors, plant_from_config
 
 from ._cost import GRADIENTS, CostModel, CostWeights
 from ._params import ParamSpace, parse_tune
@@ -46,7 +45,7 @@ CHECKPOINT = os.path.join("checkpoint", "state.npz")
 
 @dataclasses.dataclass(frozen=True)
 class TuneSettings:
-    """The validated ``[tuning]`` section (see ``auvjax._config.SCHEMA['tuning']``)."""
+    """The validated ``[tuning]`` section (see ``auvjax.SCHEMA['tuning']``)."""
 
     w_x: float
     w_y: float
@@ -128,7 +127,6 @@ def settings_from_config(cfg, steps=None, batch=None, seed=None, tune=None) -> T
         clip_norm=t["clip_norm"], eval_every=t["eval_every"], heldout=t["heldout"],
         checkpoint_every=t["checkpoint_every"], tune=names,
     )
-    from auvjax._checks import check_options
 
     try:
         check_options(dataclasses.replace(s.sim_options(cfg.sim), precision=None))
@@ -251,7 +249,7 @@ def tune(cfg, settings: TuneSettings, out_dir: Optional[str] = None, resume: boo
     mc = cfg.sections.get("montecarlo")
     space = ParamSpace(s.tune)
     opts = s.sim_options(cfg.sim)
-    plant, errors = plant_of_config(cfg)
+    plant, errors = plant_from_config(cfg), plant_errors(cfg)
     model = CostModel(sc, space, opts, s.weights(), gradient=s.gradient, plant=plant,
                       plant_errors=errors)
     tx = make_optimizer(s)

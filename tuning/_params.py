@@ -23,14 +23,15 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
+from auvjax import Gains
 
 __all__ = ["TUNABLE", "DEFAULT_TUNE", "ParamSpace", "parse_tune", "sections_of"]
 
 #: Names accepted by ``--tune`` / ``tuning.tune``.
-TUNABLE = ("k0", "k1", "k2", "k3", "k4", "k5", "k_u", "u1", "u2", "L")
+TUNABLE = Gains._fields + ("u1", "u2", "L")
 #: The default selection: the seven gains of Table 3.
-DEFAULT_TUNE = ("k0", "k1", "k2", "k3", "k4", "k5", "k_u")
-_GAINS = ("k0", "k1", "k2", "k3", "k4", "k5", "k_u")
+DEFAULT_TUNE = Gains._fields
+_GAINS = DEFAULT_TUNE
 
 
 def parse_tune(spec) -> tuple:
@@ -115,7 +116,7 @@ class ParamSpace(NamedTuple):
 
 
 def sections_of(values: dict, sc) -> dict:
-    """``{section: {key: value}}`` for :func:`auvjax._config.to_toml`: all seven gains
+    """``{section: {key: value}}`` for :func:`auvjax.to_toml`: all seven gains
     (tuned or not) in ``[gains]``; u1/u2 in ``[transition]`` and L in ``[vehicle]``
     only when tuned."""
     gains = {n: float(values.get(n, getattr(sc.gains, n))) for n in _GAINS}

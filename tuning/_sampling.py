@@ -1,9 +1,13 @@
 """Minibatches of initial conditions and plant vehicles for the tuning cost, drawn
-from the ``[montecarlo]`` distributions by :func:`auvjax._montecarlo.sample_runs`."""
+from the ``[montecarlo]`` distributions by :func:`auvjax.sample_runs`."""
 
 from __future__ import annotations
 
 from typing import Any, NamedTuple
+
+import jax
+
+from auvjax import check_montecarlo, sample_runs
 
 __all__ = ["Batch", "sample_batch", "batch_sampler"]
 
@@ -19,17 +23,11 @@ class Batch(NamedTuple):
 def sample_batch(key, n: int, scenario, mc: dict | None) -> Batch:
     """Draw ``n`` runs from the ``[montecarlo]`` section ``mc`` around ``scenario``
     (start offset, heading, u0 and Table 1 perturbations of the plant)."""
-    from auvjax._montecarlo import sample_runs
-
     ini, veh = sample_runs(key, n, scenario, mc)
     return Batch(ini, veh)
 
 
 def batch_sampler(n: int, scenario, mc: dict | None):
     """``key -> Batch`` of ``n`` runs, jitted once (``sample_batch`` retraces per call)."""
-    import jax
-
-    from auvjax._montecarlo import check_montecarlo
-
     mc = check_montecarlo(mc, scenario.vehicle)  # validate before tracing
     return jax.jit(lambda key: sample_batch(key, n, scenario, mc))

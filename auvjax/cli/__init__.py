@@ -1,7 +1,8 @@
 """The ``auvjax`` command line: a thin layer over the Python API.
 
-Each subcommand lives in its own module ``auvjax/_cli_<name>.py`` exposing
-``register(subparsers)``, which adds its parser and sets ``func(args) -> int``.
+Each subcommand lives in its own module ``auvjax/cli/<name>.py`` exposing
+``register(subparsers)``, which adds its parser and sets ``func(args) -> int``; the
+work itself is done by the public Python API.
 User mistakes (``ValueError``, including :class:`auvjax.ConfigError`) print one line
 ``auvjax: error: ...`` and exit with status 2, without a traceback.
 """
@@ -11,6 +12,10 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+
+from .._scenarios import scenario_file
+from ..batch.devices import default_cpu_devices, set_cpu_devices
+from ..config.io import load_config
 
 COMMANDS = ("simulate", "montecarlo", "tune", "compare", "scenarios", "animate")
 
@@ -28,15 +33,36 @@ def add_config_args(parser: argparse.ArgumentParser, scenario: bool = True) -> N
 
 def config_from_args(args):
     """Load the :class:`auvjax.Config` named by ``--scenario``, ``--config``, ``--set``."""
-    from ._config import load_config
-
     files = []
     if getattr(args, "scenario", None):
-        from ._scenarios import scenario_file
-
         files.append(scenario_file(args.scenario))
     files += list(args.config)
     return load_config(files=files, overrides=args.overrides)
+
+
+def add_cpu_devices_arg(p, what: str) -> None:
+    """The ``--cpu-devices K`` option of the commands that split a batch over devices."""
+    p.add_argument("--cpu-devices", type=int, default=None, metavar="K",
+                   help=f"host CPU devices to split {what} over (default "
+                        "$AUVJAX_CPU_DEVICES or the number of cores)")
+
+
+def apply_cpu_devices(args) -> None:
+    """Validate ``--cpu-devices`` and ask JAX for that many host devices (before it
+    starts): one XLA device per core by default."""
+    k = args.cpu_devices if args.cpu_devices is not None else default_cpu_devices()
+    if k < 1:
+        raise ValueError(f"--cpu-devices must be >= 1, got {k}")
+    set_cpu_devices(k)
+
+
+def save_every_for(n_steps: int, target: int) -> int:
+    """The smallest divisor of ``n_steps`` giving at most ``target`` saved samples (for
+    the figures of a run saved with ``sim.save_every = none``)."""
+    for se in range(max(1, n_steps // target), n_steps + 1):
+        if n_steps % se == 0:
+            return se
+    return n_steps
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -48,9 +74,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name in COMMANDS:
         try:
-            mod = importlib.import_module(f"auvjax._cli_{name}")
+            mod = importlib.import_module(f"auvjax.cli.{name}")
         except ModuleNotFoundError as exc:
-            if exc.name != f"auvjax._cli_{name}":
+            if exc.name != f"auvjax.cli.{name}":
                 raise
             continue
         mod.register(sub)

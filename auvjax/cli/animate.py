@@ -25,23 +25,27 @@ import dataclasses
 import textwrap
 from pathlib import Path as _FsPath
 
+import jax
 import numpy as np
+
+from .._simulate import simulate
+from .._state import State
+from .._vehicle import VehicleParams
+from ..animate import DEFAULT_FPS, DEFAULT_MAX_FRAMES, animate_runs, load_trajectory
+from ..batch import batch_trajectories
+from ..config import load_config, plant_from_config
+from . import add_config_args, config_from_args, save_every_for
 
 __all__ = ["register", "run"]
 
 
 def _config(args, cfg_file=None):
-    from ._cli import config_from_args
-    from ._config import load_config
-
     if cfg_file is not None and not args.scenario and not args.config:
         return load_config(files=[cfg_file], overrides=args.overrides)
     return config_from_args(args)
 
 
 def _from_simulate(args, d: _FsPath):
-    from ._animate import load_trajectory
-
     if not (d / "config.toml").is_file():
         raise ValueError(f"--from {d}: trajectory.npz found but no config.toml next to it "
                          "(write both with `auvjax simulate --out DIR`)")
@@ -50,12 +54,6 @@ def _from_simulate(args, d: _FsPath):
 
 
 def _from_montecarlo(args, d: _FsPath):
-    import jax
-
-    from ._controller import State
-    from ._montecarlo import batch_trajectories
-    from ._vehicle import VehicleParams
-
     cfg_file = d / "config.toml"
     cfg = _config(args, cfg_file if cfg_file.is_file() else None)
     with np.load(d / "runs.npz") as data:
@@ -68,17 +66,15 @@ def _from_montecarlo(args, d: _FsPath):
                              + " (write it with `auvjax montecarlo --out DIR`)")
         n = int(np.shape(data["initial_x"])[0])
         k = min(int(args.runs), n)
-        initial = State(*[np.asarray(data[f"initial_{f}"])[:k] for f in State._fields])
-        vehicle = VehicleParams(*[np.asarray(data[f"plant_{f}"])[:k] for f in
-                                  VehicleParams._fields])
+        initial = State(**{f: np.asarray(data[f"initial_{f}"])[:k] for f in State._fields})
+        vehicle = VehicleParams(**{f: np.asarray(data[f"plant_{f}"])[:k] for f in
+                                   VehicleParams._fields})
         status = ([str(s) for s in data["status_name"][:k]] if "status_name" in data.files
                   else [""] * k)
     opts = dataclasses.replace(cfg.sim, save_every=None)
-    se = _save_every(opts.n_steps)
+    se = save_every_for(opts.n_steps, 600)
     # runs.npz holds each run's plant Table 1 (model error included); the other [plant]
     # effects come from the config
-    from ._effects import plant_from_config
-
     traj, _ = batch_trajectories(cfg.scenario, opts, initial, vehicle, save_every=se,
                                  plant=plant_from_config(cfg))
     labels = [f"run {i} {s}".rstrip() for i, s in enumerate(status)]
@@ -86,17 +82,7 @@ def _from_montecarlo(args, d: _FsPath):
     return [traj], cfg, labels
 
 
-def _save_every(n_steps: int, target: int = 600) -> int:
-    """Smallest divisor of ``n_steps`` giving at most ``target`` saved samples."""
-    for se in range(max(1, n_steps // target), n_steps + 1):
-        if n_steps % se == 0:
-            return se
-    return n_steps
-
-
 def run(args) -> int:
-    from ._animate import animate_runs
-
     if args.runs < 1:
         raise ValueError(f"--runs must be >= 1, got {args.runs}")
     labels = None
@@ -112,14 +98,10 @@ def run(args) -> int:
             raise ValueError(f"--from {d}: found neither trajectory.npz (from `auvjax simulate "
                              "--out DIR`) nor runs.npz (from `auvjax montecarlo --out DIR`)")
     else:
-        from . import simulate
-
         cfg = _config(args)
         opts = cfg.sim
         if opts.save_every is None:
-            opts = dataclasses.replace(opts, save_every=_save_every(opts.n_steps))
-        from ._plant import plant_from_config
-
+            opts = dataclasses.replace(opts, save_every=save_every_for(opts.n_steps, 600))
         sol = simulate(cfg.scenario, opts, plant=plant_from_config(cfg))
         trajs = [sol.trajectory]
     info = animate_runs(trajs, cfg.scenario, args.out, fps=args.fps, every=args.every,
@@ -132,8 +114,6 @@ def run(args) -> int:
 
 def register(subparsers) -> None:
     """Add ``animate`` to the ``auvjax`` command line."""
-    from ._animate import DEFAULT_FPS, DEFAULT_MAX_FRAMES
-    from ._cli import add_config_args
 
     p = subparsers.add_parser(
         "animate",

@@ -6,7 +6,8 @@ plant of the configuration (``--scenario``, ``--config``, ``--set``) and writes,
 ``--out DIR``:
 
 ``compare.json``
-    ``{mode: metrics}`` for the four modes (:func:`compare_metrics`; JSON-safe, no NaN).
+    ``{mode: metrics}`` for the four modes (:func:`auvjax.compare_metrics`; JSON-safe,
+    no NaN).
 ``compare.md``
     the table of those metrics, modes as columns, with the plant condition.
 ``compare_path.png``, ``compare_signals.png``
@@ -22,20 +23,24 @@ bad input exits 2.
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import json
-import math
 import sys
 import warnings
 from pathlib import Path as _FsPath
 
+import jax
 import numpy as np
 
-__all__ = ["register", "compare", "compare_metrics", "markdown_table", "COMPARE_MODES", "ROWS"]
+from .._simulate import simulate
+from ..config import SCHEMA, plant_from_config, to_toml
+from ..reports import COMPARE_MODES, compare_metrics, markdown_table
+from . import add_config_args, config_from_args
+
+__all__ = ["register", "compare"]
 
 def _plant_lines(cfg) -> list[str]:
-    from ._config import SCHEMA
-
     p = cfg.sections.get("plant", {})
     on = [f"`plant.{k} = {v!r}`" for k, v in p.items() if v != SCHEMA["plant"][k][0]]
     return on or ["nominal plant (the paper's perfect world: exact model, ideal actuators)"]
@@ -45,13 +50,8 @@ def compare(cfg, outdir=None, figures: bool = True, modes=COMPARE_MODES, echo=pr
             name: str | None = None) -> dict:
     """Run ``modes`` on the scenario and plant of ``cfg``; write the outputs if ``outdir``.
 
-    Returns ``{mode: metrics}`` (:func:`compare_metrics`).
+    Returns ``{mode: metrics}`` (:func:`auvjax.compare_metrics`).
     """
-    import jax
-
-    from ._plant import plant_from_config
-    from ._simulate import simulate
-
     if cfg.sim.precision == "float64" and not jax.config.jax_enable_x64:
         jax.config.update("jax_enable_x64", True)
     plant = plant_from_config(cfg)
@@ -74,9 +74,6 @@ def compare(cfg, outdir=None, figures: bool = True, modes=COMPARE_MODES, echo=pr
             print(f"auvjax: warning: {w.message}", file=sys.stderr)
     table = markdown_table(results)
     if outdir is not None:
-        from ._cli_simulate import resolved_sections
-        from ._config import to_toml
-
         outdir = _FsPath(outdir)
         outdir.mkdir(parents=True, exist_ok=True)
         (outdir / "compare.json").write_text(json.dumps(results, indent=2, allow_nan=False) + "\n")
@@ -90,9 +87,11 @@ def compare(cfg, outdir=None, figures: bool = True, modes=COMPARE_MODES, echo=pr
                  "`unproduced` is the sway effort the plant did not deliver "
                  "(speed-dependent thruster, saturation, failure).", ""]
         (outdir / "compare.md").write_text("\n".join(head) + "\n" + table + "\n" + "\n".join(notes))
-        (outdir / "config.toml").write_text(to_toml(resolved_sections(cfg)))
+        (outdir / "config.toml").write_text(to_toml(cfg.sections))
         if figures:
-            write_figures(trajs, cfg.scenario, outdir, cfg.sim.horizon,
+            from ..plots import write_compare_figures  # matplotlib: loaded only to draw
+
+            write_compare_figures(trajs, cfg.scenario, outdir, cfg.sim.horizon,
                           f" ({name})" if name else "")
     echo(table)
     diverged = [m for m, r in results.items() if r["status"] != "ok"]
@@ -106,8 +105,6 @@ def compare(cfg, outdir=None, figures: bool = True, modes=COMPARE_MODES, echo=pr
 
 
 def _main(args) -> int:
-    from ._cli import config_from_args
-
     cfg = config_from_args(args)
     compare(cfg, args.out, figures=not args.no_figures, name=args.scenario)
     return 0
@@ -115,10 +112,6 @@ def _main(args) -> int:
 
 def register(subparsers) -> None:
     """Add ``compare`` to the ``auvjax`` command line."""
-    import argparse
-
-    from ._cli import add_config_args
-
     p = subparsers.add_parser(
         "compare", help="run the four controller modes on one plant condition",
         description="Run the modes transition, switch, under and full on one scenario "

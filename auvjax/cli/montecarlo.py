@@ -25,67 +25,22 @@ present it wins.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
-import os
 import resource
 import time
-import warnings
 from pathlib import Path
 
-from ._cli import add_config_args, config_from_args
+import jax
+import numpy as np
 
-
-def default_cpu_devices() -> int:
-    """``$AUVJAX_CPU_DEVICES`` if set, else the number of cores this process may use."""
-    env = os.environ.get("AUVJAX_CPU_DEVICES")
-    if env:
-        try:
-            k = int(env)
-        except ValueError:
-            raise ValueError(f"AUVJAX_CPU_DEVICES must be a positive integer, got {env!r}")
-        if k < 1:
-            raise ValueError(f"AUVJAX_CPU_DEVICES must be a positive integer, got {env!r}")
-        return k
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover - not Linux
-        return max(1, os.cpu_count() or 1)
-
-
-def set_cpu_devices(k: int) -> bool:
-    """Ask JAX for ``k`` host CPU devices if its backends are not initialised yet.
-
-    Returns True if the setting was applied. An explicit
-    ``--xla_force_host_platform_device_count`` in ``XLA_FLAGS`` is left alone.
-    """
-    import jax
-    from jax._src import xla_bridge
-
-    if "xla_force_host_platform_device_count" in os.environ.get("XLA_FLAGS", ""):
-        return False
-    if xla_bridge.backends_are_initialized():
-        if len(jax.devices("cpu")) != k:
-            warnings.warn(f"JAX is already initialised with {len(jax.devices('cpu'))} CPU "
-                          f"device(s); --cpu-devices {k} has no effect", stacklevel=2)
-        return False
-    jax.config.update("jax_num_cpu_devices", int(k))
-    return True
-
-
-def add_cpu_devices_arg(p, what: str) -> None:
-    """The ``--cpu-devices K`` option of the commands that split a batch over devices."""
-    p.add_argument("--cpu-devices", type=int, default=None, metavar="K",
-                   help=f"host CPU devices to split {what} over (default "
-                        "$AUVJAX_CPU_DEVICES or the number of cores)")
-
-
-def apply_cpu_devices(args) -> None:
-    """Validate ``--cpu-devices`` and ask JAX for that many host devices (before it
-    starts): one XLA device per core by default."""
-    k = args.cpu_devices if args.cpu_devices is not None else default_cpu_devices()
-    if k < 1:
-        raise ValueError(f"--cpu-devices must be >= 1, got {k}")
-    set_cpu_devices(k)
+from .._status import MC_STATUS, NOT_CONVERGED
+from .._vehicle import TABLE1
+from ..batch import batch_trajectories, check_montecarlo, run_batch, sample_runs, summarize
+from ..config import plant_errors, plant_from_config, to_toml
+from ..plants import perturb_vehicle
+from . import (add_config_args, add_cpu_devices_arg, apply_cpu_devices, config_from_args,
+               save_every_for)
 
 
 def register(subparsers) -> None:
@@ -116,16 +71,6 @@ def _peak_rss_mib() -> float:
 def run(args) -> int:
     t_start = time.perf_counter()
     apply_cpu_devices(args)
-
-    import dataclasses
-
-    import jax
-    import numpy as np
-
-    from ._effects import perturb_vehicle, plant_of_config
-    from ._montecarlo import (MC_STATUS, NOT_CONVERGED, TABLE1, batch_trajectories,
-                              check_montecarlo, run_batch, sample_runs, summarize)
-
     cfg = config_from_args(args)
     mc = dict(cfg["montecarlo"])
     for key in ("n", "seed", "chunk"):
@@ -142,7 +87,7 @@ def run(args) -> int:
     sample_s = time.perf_counter() - t0
     perturbed = any(mc[f"rel_{e}"] > 0 for e in TABLE1) or mc["rel_all"] > 0
     # [plant]: every run gets its effects; its error_* act on top of the run's vehicle
-    template, errors = plant_of_config(cfg)
+    template, errors = plant_from_config(cfg), plant_errors(cfg)
     plant_vehicle = vehicle if perturbed else None
     plant_kw = dict(plant=template, plant_errors=errors if perturbed else None)
     batch = run_batch(sc, opts, initial, plant_vehicle, chunk=mc["chunk"],
@@ -161,21 +106,18 @@ def run(args) -> int:
                   status_names=np.asarray(MC_STATUS), run_index=np.arange(batch.n),
                   seed=np.asarray(mc["seed"]))
     np.savez_compressed(out / "runs.npz", **arrays)
-    from ._cli_simulate import resolved_sections
-    from ._config import to_toml
-
-    (out / "config.toml").write_text(to_toml(resolved_sections(cfg)))
+    (out / "config.toml").write_text(to_toml(cfg.sections))
 
     fig_s = 0.0
     if not args.no_figures:
         t0 = time.perf_counter()
-        from ._plots_mc import plot_metric_cdfs, plot_spaghetti, plot_starts
+        from ..plots_mc import plot_metric_cdfs, plot_spaghetti, plot_starts
 
         figs = out / "figures"
         figs.mkdir(exist_ok=True)
         k_traj = min(mc["n_trajectories"], batch.n)
         if k_traj:
-            se = _save_every(batch.info["n_steps"])
+            se = save_every_for(batch.info["n_steps"], 500)
             idx = np.arange(k_traj)
             traj, _ = batch_trajectories(sc, opts, initial, plant_vehicle,
                                          indices=idx, save_every=se, **plant_kw)
@@ -208,17 +150,7 @@ def run(args) -> int:
     return 0
 
 
-def _save_every(n_steps: int, target: int = 500) -> int:
-    """The smallest divisor of ``n_steps`` giving at most ``target`` saved samples."""
-    for se in range(max(1, n_steps // target), n_steps + 1):
-        if n_steps % se == 0:
-            return se
-    return n_steps
-
-
 def _json_default(o):
-    import numpy as np
-
     if isinstance(o, np.generic):
         return o.item()
     if isinstance(o, np.ndarray):

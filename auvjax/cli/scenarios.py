@@ -5,12 +5,12 @@
 
 from __future__ import annotations
 
+from .._scenarios import list_scenarios, scenario_file
+
 __all__ = ["register", "run"]
 
 
 def run(args) -> int:
-    from ._scenarios import list_scenarios, scenario_file
-
     if args.show:
         print(scenario_file(args.show).read_text(encoding="utf-8"), end="")
         return 0

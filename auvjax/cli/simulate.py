@@ -7,9 +7,9 @@ Outputs in ``--out DIR`` (default ``out/simulate``):
     precision; samples every ``sim.save_every`` steps; after a divergence the samples
     repeat the frozen last valid state, see ``t_end`` in the summary).
 ``summary.json``
-    :func:`summarize` of the run, plus ``wall_time_s`` and ``compile_time_s``.
+    :func:`auvjax.summarize` of the run, plus ``wall_time_s`` and ``compile_time_s``.
 ``figures/*.png``
-    the counterparts of the paper's Figs. 3-10 (:mod:`auvjax._plots`).
+    the counterparts of the paper's Figs. 3-10 (:mod:`auvjax.plots`).
 ``config.toml``
     the resolved configuration; ``auvjax simulate --config DIR/config.toml`` reruns it.
 
@@ -21,25 +21,22 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import textwrap
 import time
 import warnings
 from pathlib import Path as _FsPath
-from typing import Optional
 
+import jax
+import jax.monitoring
 import numpy as np
 
-__all__ = ["register", "summarize", "transition_speeds", "resolved_sections", "run"]
+from .._simulate import simulate
+from ..config import describe_schema, plant_from_config, to_toml
+from ..reports import summarize
+from . import add_config_args, config_from_args
 
-def resolved_sections(cfg) -> dict:
-    """The config's sections as :func:`auvjax.load_config` reads them back: every key,
-    except the ``[path]`` keys of the other path types (which it rejects)."""
-    from ._config import applicable_sections
-
-    return applicable_sections(cfg.sections)
-
+__all__ = ["register", "run"]
 
 def _fmt(x, unit="", spec=".4g"):
     return "never" if x is None else f"{x:{spec}}{unit}"
@@ -83,14 +80,10 @@ class _CompileTimer:
             self.seconds += duration
 
     def __enter__(self):
-        import jax.monitoring
-
         jax.monitoring.register_event_duration_secs_listener(self._listen)
         return self
 
     def __exit__(self, *exc):
-        import jax.monitoring
-
         try:
             jax.monitoring.unregister_event_duration_listener(self._listen)
         except (AttributeError, AssertionError, ValueError):  # pragma: no cover
@@ -103,13 +96,6 @@ def run(cfg, outdir, figures: bool = True, echo=print) -> int:
 
     Returns the exit status: 0 ok, 1 diverged.
     """
-    import jax
-
-    from . import simulate
-    from ._config import to_toml
-    from ._plant import plant_from_config
-    from ._simulate import Trajectory
-
     if cfg.sim.precision == "float64" and not jax.config.jax_enable_x64:
         jax.config.update("jax_enable_x64", True)  # main() does this already
     plant = plant_from_config(cfg)
@@ -131,16 +117,16 @@ def run(cfg, outdir, figures: bool = True, echo=print) -> int:
     summary["precision"] = cfg.sim.precision
     written = []
     if sol.trajectory is not None:
-        arrays = {k: np.asarray(getattr(sol.trajectory, k)) for k in Trajectory._fields}
+        arrays = {k: np.asarray(v) for k, v in sol.trajectory._asdict().items()}
         np.savez(outdir / "trajectory.npz", **arrays)
         written.append("trajectory.npz")
     (outdir / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
-    (outdir / "config.toml").write_text(to_toml(resolved_sections(cfg)))
+    (outdir / "config.toml").write_text(to_toml(cfg.sections))
     written += ["summary.json", "config.toml"]
     if figures and sol.trajectory is not None:
-        from ._plots import write_paper_figures
+        from ..plots import write_paper_figures  # matplotlib: loaded only to draw
 
-        traj = Trajectory(**arrays)
+        traj = type(sol.trajectory)(**arrays)
         write_paper_figures(traj, cfg.scenario, outdir / "figures", summary)
         written.append("figures/")
     elif figures:
@@ -155,17 +141,12 @@ def run(cfg, outdir, figures: bool = True, echo=print) -> int:
 
 
 def _main(args) -> int:
-    from ._cli import config_from_args
-
     cfg = config_from_args(args)  # ConfigError (ValueError) -> exit 2 in _cli.main
     return run(cfg, args.out, figures=not args.no_figures)
 
 
 def register(subparsers) -> None:
     """Add ``simulate`` to the ``auvjax`` command line."""
-    from ._cli import add_config_args
-    from ._config import describe_schema
-
     p = subparsers.add_parser(
         "simulate",
         help="run one scenario; write trajectory, summary and the paper's figures",

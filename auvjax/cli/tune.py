@@ -6,13 +6,12 @@ never imports it.
 
 from __future__ import annotations
 
+from . import add_config_args, add_cpu_devices_arg, apply_cpu_devices, config_from_args
+
 __all__ = ["register"]
 
 
 def register(subparsers) -> None:
-    from ._cli import add_config_args
-    from ._cli_montecarlo import add_cpu_devices_arg
-
     p = subparsers.add_parser(
         "tune",
         help="tune the gains by gradient descent through the simulator",
@@ -35,8 +34,10 @@ def register(subparsers) -> None:
     add_cpu_devices_arg(p, "each batch")
 
     def func(args):
-        from tuning._cli import run
+        apply_cpu_devices(args)  # before JAX starts: a batch is split over the devices
+        cfg = config_from_args(args)
+        from tuning import run_command  # the optional tuning package, loaded on use
 
-        return run(args)
+        return run_command(cfg, args)
 
     p.set_defaults(func=func)
