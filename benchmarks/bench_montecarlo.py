@@ -108,7 +108,7 @@ def main():
     import jax.numpy as jnp
 
     import auvjax as aj
-    from auvjax._montecarlo import run_batch, sample_runs
+    from auvjax import DEFAULT_MAX_CHUNK, run_batch, sample_runs
 
     import numpy_baseline as nb
 
@@ -161,8 +161,6 @@ def main():
                       flush=True)
 
     if "batch" not in skip:
-        from auvjax._montecarlo import DEFAULT_MAX_CHUNK
-
         if B_max > DEFAULT_MAX_CHUNK:  # the montecarlo default: equal chunks <= 1024 runs
             for prec in precisions:
                 opts = aj.SimOptions(horizon=args.horizon, save_every=None, precision=prec)
@@ -242,9 +240,12 @@ def main():
         for prec in precisions:
             dt = jnp.dtype(prec)
             scc = aj.cast(sc, dt)
-            z = (jax.tree.map(lambda a: jnp.asarray(np.asarray(a)[:B], dt), ini), ())
+            # z = (q, plant_state, controller_state): the nominal plant and the paper's
+            # controller carry no state of their own
+            z = (jax.tree.map(lambda a: jnp.asarray(np.asarray(a)[:B], dt), ini), (), ())
+            ctrl = aj.PaperController("transition")
             f = jax.jit(jax.vmap(lambda t, z_: aj.closed_loop_rhs(t, z_, scc, aj.NominalPlant(
-                scc.vehicle), "transition")[0], in_axes=(None, 0)))
+                scc.vehicle), ctrl)[0], in_axes=(None, 0)))
             ca = f.lower(jnp.asarray(0.0, dt), z).compile().cost_analysis()
             ca = ca[0] if isinstance(ca, (list, tuple)) else ca
             flops = float(ca.get("flops", float("nan"))) / B * 4  # 4 RK4 stages

@@ -64,9 +64,7 @@ def _setup(devices=None):
     if devices:
         jax.config.update("jax_num_cpu_devices", int(devices))
     import auvjax as aj
-    from tuning._cost import CostModel, CostWeights
-    from tuning._params import DEFAULT_TUNE, ParamSpace
-    from tuning._sampling import sample_batch
+    from tuning import DEFAULT_TUNE, CostModel, CostWeights, ParamSpace, sample_batch
 
     return jax, aj, CostModel, CostWeights, ParamSpace, DEFAULT_TUNE, sample_batch
 
@@ -158,18 +156,18 @@ def bench_flops(a):
     jax, aj, *_ = _setup(1)
     import jax.numpy as jnp
 
-    from auvjax._path import curvature_derivatives, path_point
-    from auvjax._simulate import closed_loop_rhs
-
     sc = aj.paper_scenario()
     plant = aj.NominalPlant(sc.vehicle)
+    controller = aj.PaperController("transition")
     B = 256
     q = jax.tree.map(lambda x: jnp.full((B,), x, jnp.float64), sc.initial)
     th = {k: jnp.log(jnp.float64(getattr(sc.gains, k))) for k in sc.gains._fields}
 
     def rhs(q, th):
         g = sc.gains._replace(**{k: jnp.exp(v) for k, v in th.items()})
-        return closed_loop_rhs(0.0, (q, ()), sc._replace(gains=g), plant, "transition")[0]
+        # z = (q, plant_state, controller_state): neither the nominal plant nor the
+        # paper's controller has a state of its own
+        return aj.closed_loop_rhs(0.0, (q, (), ()), sc._replace(gains=g), plant, controller)[0]
 
     def jvp(q, th, dq, dth):
         return jax.jvp(rhs, (q, th), (dq, dth))
@@ -178,9 +176,9 @@ def bench_flops(a):
         return jax.vjp(rhs, q, th)[1](ct)
 
     def geo(e):
-        p = path_point(sc.path, e)
+        p = aj.path_point(sc.path, e)
         return (p.x, p.y, p.c_c, p.sigma, p.cos_F, p.sin_F) + tuple(
-            curvature_derivatives(sc.path, e))
+            aj.curvature_derivatives(sc.path, e))
 
     def cost(f, *args):
         c = jax.jit(f).lower(*args).compile().cost_analysis()
@@ -194,7 +192,7 @@ def bench_flops(a):
                                           in_axes=(0, None, 0, None)),
                                  q, th, jax.tree.map(t7, q),
                                  {k: jnp.ones(7) for k in th})),
-        ("VJP", cost(jax.vmap(vjp, in_axes=(0, None, 0)), q, th, (q, ()))),
+        ("VJP", cost(jax.vmap(vjp, in_axes=(0, None, 0)), q, th, (q, (), ()))),
         ("path geometry", cost(jax.vmap(geo), q.eta)),
         ("path geometry JVP", cost(jax.vmap(lambda e: jax.jvp(geo, (e,), (jnp.ones_like(e),))),
                                    q.eta)),
@@ -206,13 +204,24 @@ def bench_flops(a):
         print(f"{name:18s} {f:8.0f} {f / f0:8.2f} {t:8.1f} {t / t0:8.2f}")
 
 
+def tuner_optimizer(s):
+    """The optimiser `tuning.tune` builds from its settings ``s``: clip by global norm
+    (``s.clip_norm``), then Adam with a step size decayed from ``s.learning_rate`` to
+    ``s.learning_rate * s.lr_final`` by a cosine over ``s.steps``. A copy: the
+    ``tuning`` package does not export its optimiser factory; keep the two equal."""
+    import optax
+
+    sched = optax.cosine_decay_schedule(s.learning_rate, s.steps, alpha=s.lr_final)
+    return optax.chain(optax.clip_by_global_norm(s.clip_norm), optax.adam(sched))
+
+
 def bench_compare(a):
     import numpy as np
 
-    from auvjax._cli_montecarlo import default_cpu_devices
+    import auvjax
 
     jax, aj, CostModel, CostWeights, ParamSpace, DEFAULT_TUNE, sample_batch = _setup(
-        a.devices or default_cpu_devices())
+        a.devices or auvjax.default_cpu_devices())
     print(f"{len(jax.devices())} device(s): Adam's gradient batch and the CMA-ES / random "
           "search populations alike are split over them", flush=True)
     import jax.numpy as jnp
@@ -248,21 +257,21 @@ def bench_compare(a):
 
     logs = {}
     # (a) Adam on the gradient of the same training batch. "tuner": the tuner's own
-    # optimiser (tuning._optimize.make_optimizer: clipping, Adam, cosine decay to
+    # optimiser (the one `tuning.tune` builds: clipping, Adam, cosine decay to
     # lr_final), its number of steps sized to the budget from the measured step time, as
     # a user would pick `auvjax tune --steps`; "constant": Adam at a fixed step size.
     if a.adam == "tuner":
         import dataclasses
 
-        from tuning._optimize import make_optimizer, settings_from_config
+        import tuning
 
         t = time.perf_counter()
         for _ in range(3):
             jax.block_until_ready(m.value_and_grad(th0, train))
         steps = max(1, int(a.budget / ((time.perf_counter() - t) / 3)))
-        s = dataclasses.replace(settings_from_config(aj.load_config()), steps=steps,
+        s = dataclasses.replace(tuning.settings_from_config(aj.load_config()), steps=steps,
                                 learning_rate=a.lr)
-        tx = make_optimizer(s)
+        tx = tuner_optimizer(s)
         print(f"adam: the tuner's optimiser, {steps} steps sized to the budget "
               f"(lr {s.learning_rate} -> {s.learning_rate * s.lr_final:.3g})")
     else:

@@ -3,8 +3,8 @@ same controller (6), (9), (12), (16), (24)-(31), same fixed-step RK4, same dt.
 
 The only derivative the controller needs beyond closed forms is ``r_d_dot`` (the rate of
 the yaw reference (12) along the closed loop, with the algebraic loop through ``r_dot``
-solved as in ``auvjax._controller``): ``r_d_dot = (b + a c) / (1 - a)`` with
-``b = d r_d / dt`` along the nominal flow with ``r_dot = 0`` and ``a = d r_d / d r``.
+solved as in ``auvjax.controllers.paper_laws``): ``r_d_dot = (b + a c) / (1 - a)``
+with ``b = d r_d / dt`` along the nominal flow with ``r_dot = 0`` and ``a = d r_d / d r``.
 Here ``a`` and ``b`` are **central finite differences** of the NumPy ``r_d(q)``
 (step ``H_FLOW`` seconds along the flow, ``H_R`` rad/s in ``r``); everything inside
 ``r_d`` -- ``psi_los_dot`` (hand-derived below), ``beta_dot``, the path's curvature and

@@ -1,4 +1,4 @@
-"""``auvjax animate`` and :func:`auvjax._animate.animate_runs`.
+"""``auvjax animate`` and :func:`auvjax.animate.animate_runs`.
 
 One short batched simulation (2 runs, 6 s) is shared by every test; the GIFs are read
 back with PIL (frame count, pixel size, frames that actually change).
@@ -13,10 +13,9 @@ import pytest
 from PIL import Image
 
 import auvjax as aj
-from auvjax._animate import DPI, _FIGSIZE, animate_runs, frame_indices, guidance_points
-from auvjax._cli import main
-from auvjax._cli_simulate import resolved_sections
-from auvjax._config import load_config, to_toml
+from auvjax import load_config, to_toml
+from auvjax.animate import DPI, _FIGSIZE, animate_runs, frame_indices, guidance_points
+from auvjax.cli import main
 
 OPTS = aj.SimOptions(dt=0.01, horizon=6.0, save_every=10, precision="float64")
 SIZE = (round(_FIGSIZE[0] * DPI), round(_FIGSIZE[1] * DPI))
@@ -136,7 +135,7 @@ def test_cli_from_simulate_dir(two_runs, tmp_path, capsys):
     d.mkdir()
     np.savez(d / "trajectory.npz", **_one(traj, 0)._asdict())
     cfg = load_config(overrides=["sim.horizon=6"])
-    (d / "config.toml").write_text(to_toml(resolved_sections(cfg)))
+    (d / "config.toml").write_text(to_toml(cfg.sections))
     out = tmp_path / "from.gif"
     assert main(["animate", "--from", str(d), "--out", str(out), "--max-frames", "12"]) == 0
     size, frames = _frames(out)
@@ -166,7 +165,7 @@ def test_cli_from_montecarlo_dir(tmp_path, capsys):
     arrays.update({f"plant_{f}": np.full(3, float(v)) for f, v in sc.vehicle._asdict().items()})
     arrays["status_name"] = np.asarray(["converged"] * 3)
     np.savez(d / "runs.npz", **arrays)
-    (d / "config.toml").write_text(to_toml(resolved_sections(cfg)))
+    (d / "config.toml").write_text(to_toml(cfg.sections))
     out = tmp_path / "mc.gif"
     assert main(["animate", "--from", str(d), "--out", str(out), "--runs", "2",
                  "--max-frames", "10"]) == 0

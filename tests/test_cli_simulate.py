@@ -1,6 +1,6 @@
 """`auvjax simulate`: outputs, their agreement with each other, closed forms, bad input.
 
-The runs go through ``auvjax._cli.main`` in-process (sharing JAX's compile cache) with
+The runs go through ``auvjax.cli.main`` in-process (sharing JAX's compile cache) with
 a 20-s horizon: every run of this file has the same static shape, so one compile
 serves all of them (k_u, max_error are traced leaves). Bad input must be refused
 before anything is traced or compiled.
@@ -21,9 +21,8 @@ import numpy as np
 import pytest
 
 import auvjax as aj
-from auvjax._cli import main
-from auvjax._cli_simulate import summarize, transition_speeds
-from auvjax._config import SCHEMA
+from auvjax import SCHEMA, summarize, transition_speeds
+from auvjax.cli import main
 
 HORIZON = 20.0
 SHORT = ["--set", f"sim.horizon={HORIZON}"]

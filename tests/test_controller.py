@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import auvjax as aj
-from auvjax._simulate import _rk4, closed_loop_rhs
+from auvjax._simulate import _rk4, closed_loop_rhs  # the integrator, beside its tests
 
 SC = aj.paper_scenario()
 PLANT = aj.NominalPlant(SC.vehicle)
@@ -26,14 +26,14 @@ def _states_at(paper_run, times):
 def _fd_along_flow(q, h, mode="transition"):
     """Central differences of the signals along the closed-loop flow: one RK4 step
     of +h and of -h from q (local error O(h^5), difference error O(h^2))."""
-    rhs = partial(closed_loop_rhs, sc=SC, plant=PLANT, mode=mode)
+    rhs = partial(closed_loop_rhs, sc=SC, plant=PLANT, controller=aj.PaperController(mode))
 
     def signals(z):
         out = aj.control(z[0], SC.controller(), SC.path, mode)
         return jnp.stack([out.r_d, out.psi_los, out.beta, out.s_dot, out.V2])
 
-    zp, _ = _rk4(rhs, 0.0, (q, ()), h)
-    zm, _ = _rk4(rhs, 0.0, (q, ()), -h)
+    zp, _ = _rk4(rhs, 0.0, (q, (), ()), h)
+    zm, _ = _rk4(rhs, 0.0, (q, (), ()), -h)
     out = aj.control(q, SC.controller(), SC.path, mode)
     fd = (signals(zp) - signals(zm)) / (2 * h)
     exact = jnp.stack([out.r_d_dot, out.psi_los_dot, out.beta_dot, out.s_ddot, out.V2_dot])

@@ -5,7 +5,7 @@
 * Every ``auvjax ...`` line of a ```bash block names a real subcommand, and each
   ``--option`` it uses is an option of that subcommand's parser.
 * The configuration tables of the guide equal the ones generated from
-  ``auvjax._config.SCHEMA`` by ``docs/_gen_config_table.py``, and they list every key.
+  ``auvjax.SCHEMA`` by ``docs/_gen_config_table.py``, and they list every key.
 """
 
 import re
@@ -58,7 +58,7 @@ def _commands(path: Path):
 
 @pytest.mark.parametrize("path", [GUIDE, README], ids=["guide", "README"])
 def test_bash_commands_exist(path):
-    from auvjax._cli import COMMANDS, build_parser
+    from auvjax.cli import COMMANDS, build_parser
 
     parser = build_parser()
     sub = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")
@@ -80,7 +80,7 @@ def test_guide_config_tables_are_generated_from_schema():
         import _gen_config_table as gen
     finally:
         sys.path.remove(str(ROOT / "docs"))
-    from auvjax._config import SCHEMA
+    from auvjax import SCHEMA
 
     text = GUIDE.read_text(encoding="utf-8")
     assert gen.render(text) == text, "run python docs/_gen_config_table.py"

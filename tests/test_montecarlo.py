@@ -117,9 +117,9 @@ def _hand_rk4(sc, plant):
     """The run re-integrated here: classical RK4 with a Python loop over the jitted
     closed-loop vector field (cheaper to compile than a second scanned loop), keeping
     the controller's signals at the start of every step."""
-    rhs = jax.jit(lambda t, z: aj.closed_loop_rhs(t, z, sc, plant, OPTS.mode))
+    rhs = jax.jit(lambda t, z: aj.closed_loop_rhs(t, z, sc, plant, aj.PaperController(OPTS.mode)))
     dt, n = OPTS.dt, OPTS.n_steps
-    z = (jax.tree.map(jnp.asarray, sc.initial), ())
+    z = (jax.tree.map(jnp.asarray, sc.initial), (), ())
     add = lambda a, k: jax.tree.map(lambda zi, ki: zi + a * ki, z, k)
     rows = []
     for k in range(n + 1):
@@ -134,7 +134,7 @@ def _hand_rk4(sc, plant):
         z = jax.tree.map(lambda zi, a, b, c, d: zi + dt * (a + 2 * b + 2 * c + d) / 6,
                          z, k1, k2, k3, k4)
     outs = jax.device_get([o for _, o in rows])
-    tr = {f: np.array([getattr(o, f) for o in outs]) for f in aj.ControlOutput._fields}
+    tr = {f: np.array([getattr(o.signals, f) for o in outs]) for f in aj.ControlOutput._fields}
     tr["t"] = np.array([t for t, _ in rows])
     return type("Tr", (), tr), dt, n
 
@@ -303,7 +303,7 @@ def test_cli_runs_the_plant_section(tmp_path):
     """`auvjax montecarlo` applies [plant] (a scenario's current and an error_N_r on top of
     the sampled vehicles), says so in summary.json, records each run's actual plant
     Table 1 in runs.npz and writes a config.toml that loads back."""
-    from auvjax._cli import main
+    from auvjax.cli import main
 
     ndev = str(len(jax.devices("cpu")))
     rc = main(["montecarlo", "--scenario", "current", "--cpu-devices", ndev, "--n", "4",
@@ -361,7 +361,7 @@ def test_bad_settings_through_config_and_cli(tmp_path, capsys):
         check_montecarlo(cfg["montecarlo"])
     with pytest.raises(aj.ConfigError, match=r"montecarlo\.n must be an integer >= 1"):
         sample_runs(jax.random.key(0), 0, aj.paper_scenario(), {})
-    from auvjax._cli import main
+    from auvjax.cli import main
 
     ndev = str(len(jax.devices("cpu")))
     rc = main(["montecarlo", "--cpu-devices", ndev, "--out", str(tmp_path), "--set",

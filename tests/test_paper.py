@@ -72,7 +72,8 @@ def test_float32_agrees_with_float64(paper_run):
 @partial(jax.jit, static_argnames=())
 def _integrate(z0, dt, n):
     sc = aj.paper_scenario()
-    rhs = partial(closed_loop_rhs, sc=sc, plant=aj.NominalPlant(sc.vehicle), mode="transition")
+    rhs = partial(closed_loop_rhs, sc=sc, plant=aj.NominalPlant(sc.vehicle),
+                  controller=aj.PaperController("transition"))
     return jax.lax.fori_loop(0, n, lambda i, z: _rk4(rhs, i * dt, z, dt)[0], z0)
 
 
@@ -85,10 +86,10 @@ def test_rk4_global_order_four(paper_run):
     q0 = aj.State(*(jnp.asarray(np.asarray(getattr(tr, f))[k]) for f in aj.State._fields))
     T = 10.0
     dts = np.array([0.1, 0.05, 0.025, 0.0125])
-    ref = _integrate((q0, ()), T / 6400, 6400)[0]
+    ref = _integrate((q0, (), ()), T / 6400, 6400)[0]
     errs = []
     for dt in dts:
-        z = _integrate((q0, ()), dt, int(round(T / dt)))[0]
+        z = _integrate((q0, (), ()), dt, int(round(T / dt)))[0]
         errs.append(max(abs(float(z.x - ref.x)), abs(float(z.y - ref.y)), abs(float(z.psi - ref.psi))))
     slope = np.polyfit(np.log(dts), np.log(errs), 1)[0]
     assert 3.7 < slope < 4.4, (slope, errs)
@@ -128,7 +129,7 @@ def test_stiffness_refused_and_warned():
         aj.simulate(aj.paper_scenario(), aj.SimOptions(dt=0.25, horizon=1.0, save_every=None))
     with pytest.warns(UserWarning, match="stiff_step"):
         aj.check_options(aj.SimOptions(dt=0.03, horizon=1.5))
-        from auvjax._checks import check_stiffness
+        from auvjax import check_stiffness
         check_stiffness(aj.paper_scenario(), 0.03)
 
 

@@ -15,19 +15,11 @@ import numpy as np
 import pytest
 
 import auvjax as aj
-from auvjax._cli import main
-from auvjax._cli_compare import compare
-from auvjax._config import ConfigError, load_config
-from auvjax._effects import (
-    Current,
-    LateralThruster,
-    RealisticPlant,
-    lateral_efficiency,
-    perturb_vehicle,
-    saturate,
-)
-from auvjax._plant import plant_from_config
-from auvjax._scenarios import list_scenarios, scenario_file
+from auvjax import (ConfigError, Current, LateralThruster, RealisticPlant, lateral_efficiency,
+                    list_scenarios, load_config, perturb_vehicle, plant_from_config, saturate,
+                    scenario_file)
+from auvjax.cli import main
+from auvjax.cli.compare import compare
 
 INF = math.inf
 SHIPPED = ("paper", "paper-ku05", "circle", "lawnmower", "current", "model-error",
@@ -233,7 +225,7 @@ def test_silent_failure_produces_no_sway_force(silent_failure_run):
 def test_told_failure_forces_f_to_one(silent_failure_run):
     cfg = load_config(files=[scenario_file("thruster-failure")], overrides=["plant.failure=told"])
     plant = plant_from_config(cfg)
-    assert plant.told and plant.told_time == T_FAIL
+    assert plant.told and bool(plant.lateral_lost(T_FAIL)) and not bool(plant.lateral_lost(0.99 * T_FAIL))
     sol = _run(plant, cfg.scenario)
     tr, ref = sol.trajectory, silent_failure_run.trajectory
     after = tr.t >= T_FAIL

@@ -18,12 +18,12 @@ import pytest
 from _two_devices import TwoDeviceRun
 
 import auvjax as aj
-from auvjax._config import load_config, to_toml
-from auvjax._cli import main
-from tuning._cost import CostModel, CostWeights, run_cost
-from tuning._optimize import make_optimizer, settings_from_config, tune
-from tuning._params import DEFAULT_TUNE, TUNABLE, ParamSpace, parse_tune, sections_of
-from tuning._sampling import Batch, sample_batch
+from auvjax import load_config, to_toml
+from auvjax.cli import main
+from tuning import (DEFAULT_TUNE, TUNABLE, Batch, CostModel, CostWeights, ParamSpace, parse_tune,
+                    run_cost, sample_batch, settings_from_config, tune)
+from tuning._optimize import make_optimizer  # beside the optimiser's tests
+from tuning._params import sections_of
 
 B = 4
 # Exactly the options tune() builds from the settings below, so compiles are shared.
@@ -125,7 +125,11 @@ def test_plant_section_reaches_the_cost(model, sc, batch):
     every effect off the cost is the nominal one; with a current, tanh thrust limits
     and a yaw-damping error it differs, and its gradient still matches central
     differences (float64, 1e-4)."""
-    from auvjax import plant_of_config
+    from auvjax import plant_errors, plant_from_config
+
+    def plant_of_config(cfg):
+        p = plant_from_config(cfg)
+        return (None, None) if p is None else (p, plant_errors(cfg))
 
     assert plant_of_config(load_config(overrides=TUNING_SET)) == (None, None)
     theta = model.space.to_theta(sc)
@@ -311,7 +315,7 @@ def test_cli_bad_settings_exit_2(argv, message, tmp_path, capsys):
 
 
 def test_auvjax_does_not_import_tuning():
-    code = ("import sys, auvjax, auvjax._cli, auvjax._cli_tune; "
-            "auvjax._cli.build_parser(); assert 'tuning' not in sys.modules")
+    code = ("import sys, auvjax, auvjax.cli, auvjax.cli.tune; "
+            "auvjax.cli.build_parser(); assert 'tuning' not in sys.modules")
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
     subprocess.run([sys.executable, "-c", code], check=True, env=env)

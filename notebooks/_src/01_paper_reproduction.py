@@ -8,7 +8,7 @@
 #
 # 1. runs the scenario of the paper's Section 4 (S-shaped path of Table 2, vehicle of
 #    Table 1, gains of Table 3, start at (60, -20) m with u(0) = 0.1 m/s),
-# 2. draws the counterparts of the paper's Figs. 3-10 with `auvjax._plots`,
+# 2. draws the counterparts of the paper's Figs. 3-10 with `auvjax.plots`,
 # 3. checks the run against the closed forms the paper's laws imply,
 # 4. shows why auvjax does **not** implement the printed yaw-rate derivative (17)-(19):
 #    with the printed formulas the Lyapunov function V2 of (13) rises; with the
@@ -38,8 +38,7 @@ from IPython.display import Markdown, display
 jax.config.update("jax_enable_x64", True)
 
 import auvjax as aj
-from auvjax import _plots
-from auvjax._cli_simulate import summarize
+from auvjax import plots
 
 # %% [markdown]
 # ## 1. The scenario of Section 4
@@ -60,7 +59,7 @@ print("path (32), Table 2:", sc.path)
 # %%
 opts = aj.SimOptions(dt=0.01, horizon=HORIZON, save_every=10, precision="float64")
 sol = aj.simulate(sc, opts)
-summary = summarize(sol, sc, opts)
+summary = aj.summarize(sol, sc, opts)
 traj = jax.tree.map(np.asarray, sol.trajectory)
 print(summary["status"], "t_end =", summary["t_end"], "s")
 print("transition window 0 < f < 1:", summary["transition"])
@@ -75,24 +74,24 @@ print("final errors:", summary["final_errors"])
 # recompilation).
 
 # %%
-path_xy, target_xy = _plots._path_samples(sc.path, traj.eta)
+path_xy, target_xy = plots.path_samples(sc.path, traj.eta)
 tr = summary["transition"]
-display(_plots.fig_transition(sc.transition.u1, sc.transition.u2, k_us=(1.0, 0.5)))
-display(_plots.fig_path(traj, path_xy, target_xy, L=sc.vehicle.L))
-display(_plots.fig_errors(traj))
-display(_plots.fig_velocities(traj, sc.reference.u_d))
-display(_plots.fig_target_speed(traj))
-display(_plots.fig_sideslip(traj))
-display(_plots.fig_controls(traj, 1.0, window=(tr["start"], tr["end"]),
+display(plots.fig_transition(sc.transition.u1, sc.transition.u2, k_us=(1.0, 0.5)))
+display(plots.fig_path(traj, path_xy, target_xy, L=sc.vehicle.L))
+display(plots.fig_errors(traj))
+display(plots.fig_velocities(traj, sc.reference.u_d))
+display(plots.fig_target_speed(traj))
+display(plots.fig_sideslip(traj))
+display(plots.fig_controls(traj, 1.0, window=(tr["start"], tr["end"]),
                             full_end=tr["fully_actuated_end"]))
 
 # %%
 sc05 = sc._replace(gains=sc.gains._replace(k_u=0.5))
 sol05 = aj.simulate(sc05, opts)
-s05 = summarize(sol05, sc05, opts)
+s05 = aj.summarize(sol05, sc05, opts)
 traj05 = jax.tree.map(np.asarray, sol05.trajectory)
 t05 = s05["transition"]
-display(_plots.fig_controls(traj05, 0.5, window=(t05["start"], t05["end"]),
+display(plots.fig_controls(traj05, 0.5, window=(t05["start"], t05["end"]),
                             full_end=t05["fully_actuated_end"]))
 print("k_u = 0.5: fully actuated until", t05["start"], "s; transition ends at", t05["end"],
       "s; speeds", t05["u_start"], t05["u_end"], "m/s")
@@ -119,7 +118,7 @@ full = traj.t < t_start
 print("max |beta| while fully actuated:", np.max(np.abs(traj.beta[full])), "rad")
 assert np.max(np.abs(traj.u - u_exact)) < 1e-6
 assert abs(tr["start"] - t_start) < 0.02 and abs(tr["end"] - t_end) < 0.02
-display(_plots.fig_lyapunov(traj))
+display(plots.fig_lyapunov(traj))
 print("largest V2 increase over one RK4 step:", float(sol.metrics.max_dV2),
       "(<= 0: V2 never rose)")
 
@@ -139,7 +138,7 @@ print("largest V2 increase over one RK4 step:", float(sol.metrics.max_dV2),
 #
 # **What is implemented here (honestly).** The package contains only the corrected law.
 # Below, *in this notebook only*, `control_variant` takes auvjax's corrected rates
-# (`auvjax._controller._rates_analytic`: the rate `b` of (12) along the flow and its
+# (`aj.yaw_rates` with `derivatives="analytic"`: the rate `b` of (12) along the flow and its
 # r-dependence `a`, with `r_d_dot = (b + a c) / (1 - a)`) and, for each erratum whose
 # weight `w_i = 1`, replaces the corrected term by the printed one:
 #
@@ -159,8 +158,6 @@ print("largest V2 increase over one RK4 step:", float(sol.metrics.max_dV2),
 # %%
 from functools import partial
 
-from auvjax import _controller as C
-from auvjax._guidance import error_dynamics
 
 ERRATA = ("A1 k1 for k2", "A2 no d/dt[y_e v_t S]", "A3 v_t^2/v_t", "A7 f-unaware (18)")
 
@@ -169,11 +166,11 @@ def control_variant(q, sc, w, mode="transition"):
     """Forces of (16)/(31) and V2 (13), with the printed terms weighted in by w (4,)."""
     cp = sc.controller()
     vp, g = cp.vehicle, cp.gains
-    sg, rt = C._rates_analytic(q, cp, sc.path, mode)  # the corrected law
+    sg, rt = aj.yaw_rates(q, cp, sc.path, mode, derivatives="analytic")  # the corrected law
     u, v, r = q.u, q.v, q.r
     fl, v_t, e = sg.flow, sg.v_t, sg.e
     v_t_dot = (u * fl.u + v * fl.v) / v_t
-    _, y_e_dot, psi_e_dot = error_dynamics(e, sg.geo.c_c, sg.s_dot, v_t, r, sg.beta_dot)
+    _, y_e_dot, psi_e_dot = aj.error_dynamics(e, sg.geo.c_c, sg.s_dot, v_t, r, sg.beta_dot)
     # A1: -k1 instead of -k2 in front of (psi_e_dot - psi_los_dot)
     d_a1 = (g.k2 - g.k1) * (psi_e_dot - rt.psi_los_dot)
     # A2: the printed law lacks -d/dt[y_e v_t S(psi_e, psi_los)]

@@ -33,18 +33,17 @@ from pathlib import Path
 
 import jax
 
-# One XLA CPU device does not keep several cores busy; ask for one device per core.
-# This must happen before JAX's first computation (see auvjax/_cli_montecarlo.py).
-from auvjax._cli_montecarlo import default_cpu_devices, set_cpu_devices
+import auvjax as aj
+from auvjax.animate import animate_runs
 
-set_cpu_devices(default_cpu_devices())
+# One XLA CPU device does not keep several cores busy; ask for one device per core.
+# This must happen before JAX's first computation (see `aj.set_cpu_devices`).
+aj.set_cpu_devices(aj.default_cpu_devices())
 jax.config.update("jax_enable_x64", True)
 
 import numpy as np
 from IPython.display import Image, Markdown, display
 from matplotlib.figure import Figure
-
-import auvjax as aj
 
 print("JAX devices:", jax.devices())
 
@@ -156,12 +155,12 @@ assert np.all(np.isfinite(np.asarray(batch.metrics["ise_y_e"])))  # never NaN
 # %% [markdown]
 # ## 4. Several runs animated at once
 #
-# `auvjax.animate_runs` takes a batched trajectory and draws every run's hull,
+# `auvjax.animate.animate_runs` takes a batched trajectory and draws every run's hull,
 # virtual target and LOS point (`auvjax animate --from DIR` does the same for the
 # output of `auvjax montecarlo --out DIR`).
 
 # %%
 gif = Path(tempfile.mkdtemp()) / "mc.gif"
-info = aj.animate_runs([traj], sc, gif, fps=12, max_frames=40 if SIZE == "ci" else 150)
+info = animate_runs([traj], sc, gif, fps=12, max_frames=40 if SIZE == "ci" else 150)
 print(info)
 display(Image(filename=str(gif)))

@@ -45,8 +45,7 @@ from IPython.display import Markdown, display
 from matplotlib.figure import Figure
 
 import auvjax as aj
-from tuning._optimize import settings_from_config, tune
-from tuning._sampling import sample_batch
+import tuning
 
 # %% [markdown]
 # ## 1. The configuration
@@ -62,12 +61,12 @@ cfg = aj.load_config(overrides=[
     "montecarlo.offset_max=15.0", "montecarlo.heading_min=-1.0",
     "montecarlo.heading_max=1.0", "montecarlo.rel_all=0.1", *TUNING,
 ])
-settings = settings_from_config(cfg)
+settings = tuning.settings_from_config(cfg)
 print({k: getattr(settings, k) for k in ("steps", "batch", "heldout", "horizon", "dt",
                                          "gradient", "learning_rate", "tune")})
 
 # %%
-result = tune(cfg, settings, out_dir=None, progress=False)
+result = tuning.tune(cfg, settings, out_dir=None, progress=False)
 print(f"{result.step} steps; best held-out cost at step {result.best_step}: "
       f"{result.best_heldout:.4g} (Table 3 gains: {result.baseline['J']:.4g})")
 rows = ["| gain | Table 3 | tuned |", "|---|---|---|"]
@@ -83,9 +82,7 @@ display(Markdown("\n".join(rows)))
 # the held-out batch is fixed, so its curve is the one that selects the gains.
 
 # %%
-from tuning._cli import loss_figure
-
-display(loss_figure(result))
+display(tuning.loss_figure(result))
 
 # %% [markdown]
 # ## 3. Table 3 against the tuned gains on new runs
@@ -95,7 +92,7 @@ display(loss_figure(result))
 # horizon (`CostModel.evaluate`).
 
 # %%
-test = sample_batch(jax.random.key(12345), N_TEST, cfg.scenario, cfg.sections["montecarlo"])
+test = tuning.sample_batch(jax.random.key(12345), N_TEST, cfg.scenario, cfg.sections["montecarlo"])
 theta0 = result.space.to_theta(cfg.scenario)
 before = result.model.evaluate(theta0, test)
 after = result.model.evaluate(result.best_theta, test)

@@ -3,7 +3,7 @@
 #
 # The paper simulates its controller on the very model it was designed with. Here the
 # controller keeps its nominal model and laws, but drives a `RealisticPlant`
-# (`auvjax._effects`): an ocean current it does not know, forces clipped at the
+# (`auvjax.plants.realistic`): an ocean current it does not know, forces clipped at the
 # actuators' limits, a tunnel thruster whose sway force fades with forward speed, and
 # a lateral-thruster failure. Under each condition we run the four controller modes:
 #
@@ -39,8 +39,7 @@ from IPython.display import Markdown, display
 from matplotlib.figure import Figure
 
 import auvjax as aj
-from auvjax._cli_compare import COMPARE_MODES, compare_metrics, markdown_table
-from auvjax._scenarios import scenario_description
+from auvjax import COMPARE_MODES, compare_metrics, markdown_table, scenario_description
 
 CONDITIONS = ("paper", "current", "thruster-limited", "thruster-failure")
 for name in CONDITIONS:
