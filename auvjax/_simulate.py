@@ -16,6 +16,7 @@ import jax
 import jax.numpy as jnp
 
 from ._checks import check_scenario
+from ._guidance import FrenetErrors
 from ._options import SimOptions, cast, check_options, run_dtype
 from ._scenario import Scenario
 from ._state import State
@@ -79,6 +80,7 @@ class Solution(NamedTuple):
         status: int index into :data:`STATUS` (0 = ok).
         t_end: time reached: the horizon, or the time of divergence [s].
         metrics: :class:`Metrics`.
+        final_errors: the errors (4) at ``final``, an :class:`auvjax.FrenetErrors`.
         controller_state: the controller's own state at ``final`` (``()`` if none).
     """
 
@@ -88,6 +90,7 @@ class Solution(NamedTuple):
     status: Any
     t_end: Any
     metrics: Metrics
+    final_errors: Any = None
     controller_state: Any = ()
 
     @property
@@ -272,6 +275,8 @@ def _solve(sc, plant, params, dt, max_error, *, n_steps, save_every, controller,
     _, final_obs = rhs(carry.t, carry.z)  # z is valid
     return Solution(trajectory=traj, final=carry.z[0], final_output=final_obs.out.signals,
                     status=carry.status, t_end=carry.t, metrics=carry.metrics,
+                    final_errors=FrenetErrors(x_e=final_obs.out.x_e, y_e=final_obs.out.y_e,
+                                              psi_e=final_obs.out.psi_e),
                     controller_state=carry.z[2])
 
 

@@ -20,8 +20,8 @@ import pytest
 from _two_devices import TwoDeviceRun
 
 import auvjax as aj
-from auvjax._montecarlo import (MC_STATUS, TABLE1, check_montecarlo, run_batch, sample_runs,
-                                summarize)
+from auvjax import MC_STATUS, TABLE1, check_montecarlo, run_batch, sample_runs
+from auvjax import summarize_batch as summarize
 
 N = 16
 SEED = 7

@@ -30,6 +30,11 @@ import math
 import os
 import time
 
+from ._cost import CostModel
+from ._optimize import settings_from_config, tune
+from ._params import sections_of
+from ._sampling import Batch
+
 __all__ = ["run_command", "write_outputs", "loss_figure"]
 
 
@@ -61,9 +66,6 @@ def build_report(cfg, result, converge_tol: float) -> dict:
     import dataclasses
 
     import jax
-
-    from ._cost import CostModel
-    from ._sampling import Batch
 
     s, model, held = result.settings, result.model, result.heldout_batch
     theta0 = result.space.to_theta(cfg.scenario)
@@ -182,7 +184,6 @@ def write_outputs(out_dir, cfg, result, converge_tol=0.1, figures=True) -> dict:
     """Write gains.toml, gains.json, history.csv, report.json and figures/."""
     from auvjax import to_toml
 
-    from ._params import sections_of
 
     os.makedirs(out_dir, exist_ok=True)
     secs = sections_of(result.best_values, cfg.scenario)

@@ -120,7 +120,7 @@ def _run(theta, ini, veh, ctx, weights, space, options) -> RunTerms:
     J, tr, ef = run_cost(sol.metrics, weights)
     m = sol.metrics
     return RunTerms(J, tr, ef, m.ise_x_e, m.ise_y_e, m.ise_psi_e, sol.status == 0, sol.status,
-                    sol.final_output.x_e, sol.final_output.y_e)
+                    sol.final_errors.x_e, sol.final_errors.y_e)
 
 
 def _per_run_terms(theta, batch, ctx, weights, *, space, options) -> RunTerms:

@@ -111,8 +111,8 @@ def _controller(controller, opts):
 def _one_run(sc, ini, veh, opts, controller, template=None, errors=None):
     sc = sc._replace(initial=ini)
     sol = simulate(sc, opts, plant_of_run(template, errors, veh), controller)
-    o = sol.final_output
-    return sol.status, sol.t_end, sol.metrics, (o.x_e, o.y_e, o.psi_e), sol.final
+    e = sol.final_errors
+    return sol.status, sol.t_end, sol.metrics, (e.x_e, e.y_e, e.psi_e), sol.final
 
 
 @lru_cache(maxsize=16)
