@@ -1,7 +1,7 @@
 """The documentation cannot rot: its code runs, its commands exist, its tables match.
 
-* Every fenced ```python block of ``docs/guide.md`` and of ``README.md`` is executed,
-  in order, in one namespace per file (the examples use short horizons).
+* Every fenced ```python block of ``README.md`` and of the guides in ``docs/`` is
+  executed, in order, in one namespace per file (the examples use short horizons).
 * Every ``auvjax ...`` line of a ```bash block names a real subcommand, and each
   ``--option`` it uses is an option of that subcommand's parser.
 * The configuration tables of the guide equal the ones generated from
@@ -18,6 +18,10 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 GUIDE = ROOT / "docs" / "guide.md"
 README = ROOT / "README.md"
+#: The documents whose code runs and whose commands must exist.
+DOCS = [GUIDE, README] + [ROOT / "docs" / f"{n}.md" for n in ("montecarlo", "realistic-plant",
+                                                             "tuning")]
+DOC_IDS = [p.stem for p in DOCS]
 FENCE = re.compile(r"^```(\w*)[^\n]*\n(.*?)^```", re.S | re.M)
 
 
@@ -32,7 +36,7 @@ def test_fence_parser_on_a_known_text():
         ("python", "x = 1\n"), ("bash", "ls\n"), ("", "plain\n")]
 
 
-@pytest.mark.parametrize("path", [GUIDE, README], ids=["guide", "README"])
+@pytest.mark.parametrize("path", DOCS, ids=DOC_IDS)
 def test_python_blocks_run(path, monkeypatch, tmp_path):
     code = blocks(path, "python")
     if path is GUIDE:
@@ -56,7 +60,7 @@ def _commands(path: Path):
                 yield line, shlex.split(m.group(1))
 
 
-@pytest.mark.parametrize("path", [GUIDE, README], ids=["guide", "README"])
+@pytest.mark.parametrize("path", DOCS, ids=DOC_IDS)
 def test_bash_commands_exist(path):
     from auvjax.cli import COMMANDS, build_parser
 

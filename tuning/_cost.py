@@ -43,24 +43,29 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import PartitionSpec as P
 
-from auvjax import STATUS, SimOptions, cast, plant_context, plant_of_run, shard_runs, simulate
+from auvjax import (SCHEMA, STATUS, SimOptions, cast, plant_context, plant_of_run, run_dtype, shard_runs,
+                    simulate)
 
 from ._sampling import Batch
 
 __all__ = ["CostWeights", "CostAux", "CostModel", "run_cost"]
 
 
-class CostWeights(NamedTuple):
-    """Weights and normalisers of J (see the module docstring and ``[tuning]``)."""
+_TUNING = SCHEMA["tuning"]  # the defaults, written once
 
-    w_x: float = 1.0
-    w_y: float = 1.0
-    w_psi: float = 1.0
-    lam: float = 1.0
-    tau_u_bar: float = 500.0
-    tau_v_bar: float = 100.0
-    tau_r_bar: float = 100.0
-    penalty: float = 1e4
+
+class CostWeights(NamedTuple):
+    """Weights and normalisers of J (see the module docstring and ``[tuning]``, whose
+    defaults these are)."""
+
+    w_x: float = _TUNING["w_x"][0]
+    w_y: float = _TUNING["w_y"][0]
+    w_psi: float = _TUNING["w_psi"][0]
+    lam: float = _TUNING["lambda"][0]
+    tau_u_bar: float = _TUNING["tau_u_bar"][0]
+    tau_v_bar: float = _TUNING["tau_v_bar"][0]
+    tau_r_bar: float = _TUNING["tau_r_bar"][0]
+    penalty: float = _TUNING["penalty"][0]
 
 
 class RunTerms(NamedTuple):
@@ -109,8 +114,9 @@ def _summary(t: RunTerms, w: CostWeights, bad_grad) -> CostAux:
     n_ok = jnp.sum(ok)
     mean_ok = lambda x: jnp.sum(jnp.where(t.ok, x, 0.0)) / jnp.maximum(n_ok, 1.0)
     J = jnp.sum(jnp.where(t.ok, t.J, w.penalty)) / n
-    return CostAux(J, mean_ok(t.tracking), mean_ok(t.effort), mean_ok(t.ise_x_e),
-                   mean_ok(t.ise_y_e), mean_ok(t.ise_psi_e), 1.0 - n_ok / n, bad_grad)
+    return CostAux(J=J, tracking=mean_ok(t.tracking), effort=mean_ok(t.effort),
+                   ise_x_e=mean_ok(t.ise_x_e), ise_y_e=mean_ok(t.ise_y_e),
+                   ise_psi_e=mean_ok(t.ise_psi_e), diverged=1.0 - n_ok / n, bad_grad=bad_grad)
 
 
 def _run(theta, ini, veh, ctx, weights, space, options) -> RunTerms:
@@ -119,8 +125,9 @@ def _run(theta, ini, veh, ctx, weights, space, options) -> RunTerms:
     sol = simulate(sc, options, plant=plant_of_run(template, errors, veh))
     J, tr, ef = run_cost(sol.metrics, weights)
     m = sol.metrics
-    return RunTerms(J, tr, ef, m.ise_x_e, m.ise_y_e, m.ise_psi_e, sol.status == 0, sol.status,
-                    sol.final_errors.x_e, sol.final_errors.y_e)
+    return RunTerms(J=J, tracking=tr, effort=ef, ise_x_e=m.ise_x_e, ise_y_e=m.ise_y_e,
+                    ise_psi_e=m.ise_psi_e, ok=sol.status == 0, status=sol.status,
+                    final_x_e=sol.final_errors.x_e, final_y_e=sol.final_errors.y_e)
 
 
 def _per_run_terms(theta, batch, ctx, weights, *, space, options) -> RunTerms:
@@ -223,9 +230,9 @@ class CostModel:
         if not self.devices:
             raise ValueError("CostModel: devices must not be empty")
         self.base, self.space, self.gradient = base, space, gradient
-        self.weights = CostWeights(*(float(w) for w in weights))
+        self.weights = CostWeights(**{k: float(w) for k, w in weights._asdict().items()})
         self.options = dataclasses.replace(options, save_every=None)
-        dtype = jnp.float64 if options.precision == "float64" else jnp.result_type(float)
+        dtype = run_dtype(options.precision)
         self.plant = plant
         self.plant_errors = {k: float(v) for k, v in (plant_errors or {}).items()}
         # every run has its own sampled vehicle; checked before tracing

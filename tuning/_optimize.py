@@ -72,8 +72,7 @@ class TuneSettings:
     tune: tuple
 
     def weights(self) -> CostWeights:
-        return CostWeights(self.w_x, self.w_y, self.w_psi, self.lam, self.tau_u_bar,
-                           self.tau_v_bar, self.tau_r_bar, self.penalty)
+        return CostWeights(**{k: getattr(self, k) for k in CostWeights._fields})
 
     def sim_options(self, sim: SimOptions) -> SimOptions:
         """Training-run options: ``[tuning]`` dt/horizon/precision; everything else

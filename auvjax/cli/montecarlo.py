@@ -12,7 +12,7 @@ each run samples from ``[montecarlo]`` (:func:`auvjax.plant_of_run`).
 
 Devices on CPU: one XLA CPU device does not keep both cores of a small machine busy;
 splitting the host into one device per core and sharding the batch over them is
-faster (see the benchmark in the README). This command therefore asks JAX for
+faster (see benchmarks/README.md). This command therefore asks JAX for
 ``--cpu-devices`` host devices (default: ``$AUVJAX_CPU_DEVICES``, else the number of
 usable cores) through ``jax.config.update("jax_num_cpu_devices", k)``, which is only
 possible before JAX has initialised its backends. ``auvjax``'s ``main`` only imports jax
