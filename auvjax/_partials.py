@@ -17,7 +17,7 @@ computed once at the primal point; only the arguments whose tangent is not a sym
 zero are differentiated. The linear part is then ``n`` multiplications per tangent
 direction (forward mode) and per cotangent (reverse mode: its transpose is as
 cheap). The partials are themselves wrapped, so second and higher derivatives
-(``jvp`` of ``jvp``, as in :func:`auvjax._controller._rates_analytic`) stay cheap too.
+(``jvp`` of ``jvp``, as in the paper rates of :mod:`auvjax.controllers.paper_laws`) stay cheap too.
 
 This is exact, not an approximation: the rule is the chain rule, with the partials
 taken from ``g`` itself by autodiff. It needs ``g`` to be *pointwise* in its

@@ -1,6 +1,6 @@
 """Named scenarios: TOML files shipped in ``auvjax/scenarios/``.
 
-Each file is an ordinary config (see :mod:`auvjax._config`) whose first line is a
+Each file is an ordinary config (see :mod:`auvjax.config`) whose first line is a
 ``# description`` comment, shown by ``auvjax scenarios``. ``--scenario NAME`` loads it
 before any ``--config`` file and ``--set`` override.
 """

@@ -24,16 +24,17 @@ lyapunov          V2 of (13) (no figure in the paper; it must never increase)
 from __future__ import annotations
 
 from pathlib import Path as _FsPath
-from typing import Iterable, Optional
+from typing import TYPE_CHECKING, Iterable, Optional
 
 import jax
 import jax.numpy as jnp
 import numpy as np
-from matplotlib.figure import Figure
-from matplotlib.patches import Polygon
 
 from ._transition import Transition, transition_factor
 from ._vehicle import hull_outline
+
+if TYPE_CHECKING:  # matplotlib is imported where a figure is drawn (it is slow to load)
+    from matplotlib.figure import Figure
 
 __all__ = [
     "fig_transition",
@@ -61,8 +62,15 @@ def _a(traj, name):
     return np.asarray(getattr(traj, name))
 
 
+def _figure(**kw) -> "Figure":
+    """A :class:`matplotlib.figure.Figure` outside pyplot (matplotlib loaded here)."""
+    from matplotlib.figure import Figure
+
+    return Figure(dpi=DPI, layout="constrained", **kw)
+
+
 def _new(nrows=1, figsize=(6.4, 3.6), sharex=True):
-    fig = Figure(figsize=figsize, dpi=DPI, layout="constrained")
+    fig = _figure(figsize=figsize)
     axes = fig.subplots(nrows, 1, sharex=sharex, squeeze=False)[:, 0]
     return fig, axes
 
@@ -144,8 +152,9 @@ def fig_path(traj, path_xy, target_xy=None, L: float = 2.0, snapshot_every: floa
     allx, ally = np.concatenate([px, x]), np.concatenate([py, y])
     extent = max(np.ptp(allx), np.ptp(ally), 1e-6)
     aspect = max(np.ptp(ally), 1e-6) / max(np.ptp(allx), 1e-6)
-    fig = Figure(figsize=(6.4, float(np.clip(5.6 * aspect + 1.3, 3.4, 7.5))), dpi=DPI,
-                 layout="constrained")
+    from matplotlib.patches import Polygon
+
+    fig = _figure(figsize=(6.4, float(np.clip(5.6 * aspect + 1.3, 3.4, 7.5))))
     ax = fig.subplots()
     ax.plot(x, y, "C0", lw=1.6, label="vehicle path", zorder=2)
     ax.plot(px, py, "k--", lw=1.0, label="reference path", zorder=3)
@@ -327,7 +336,7 @@ def write_paper_figures(traj, scenario, outdir, summary: Optional[dict] = None) 
         traj: a :class:`auvjax.Trajectory` (NumPy or JAX arrays).
         scenario: the :class:`auvjax.Scenario` that produced it (path, L, u1, u2, k_u).
         outdir: directory (created).
-        summary: the run's summary (:func:`auvjax._cli_simulate.summarize`), for the
+        summary: the run's summary (:func:`auvjax.summarize`), for the
             exact transition window and the divergence time; optional.
 
     Returns:
@@ -388,7 +397,7 @@ def write_compare_figures(trajs: dict, scenario, outdir, horizon: float, title: 
     grid = jnp.linspace(lo, hi + 0.02 * max(hi - lo, 1.0), 800)
     px, py = (np.asarray(a) for a in jax.vmap(scenario.path.point)(grid))
 
-    fig = Figure(figsize=(6.4, 5.2), dpi=DPI, layout="constrained")
+    fig = _figure(figsize=(6.4, 5.2))
     ax = fig.subplots()
     ax.plot(px, py, color="k", lw=1.0, ls="--", label="path")
     for mode, tr in trajs.items():
@@ -403,7 +412,7 @@ def write_compare_figures(trajs: dict, scenario, outdir, horizon: float, title: 
     written.append(outdir / "compare_path.png")
 
     t_zoom = _zoom_end(trajs, horizon)
-    fig = Figure(figsize=(7.0, 8.4), dpi=DPI, layout="constrained")
+    fig = _figure(figsize=(7.0, 8.4))
     axes = fig.subplots(5, 1, squeeze=True)
     for mode, tr in trajs.items():
         t = np.asarray(tr.t)

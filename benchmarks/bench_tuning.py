@@ -204,17 +204,6 @@ def bench_flops(a):
         print(f"{name:18s} {f:8.0f} {f / f0:8.2f} {t:8.1f} {t / t0:8.2f}")
 
 
-def tuner_optimizer(s):
-    """The optimiser `tuning.tune` builds from its settings ``s``: clip by global norm
-    (``s.clip_norm``), then Adam with a step size decayed from ``s.learning_rate`` to
-    ``s.learning_rate * s.lr_final`` by a cosine over ``s.steps``. A copy: the
-    ``tuning`` package does not export its optimiser factory; keep the two equal."""
-    import optax
-
-    sched = optax.cosine_decay_schedule(s.learning_rate, s.steps, alpha=s.lr_final)
-    return optax.chain(optax.clip_by_global_norm(s.clip_norm), optax.adam(sched))
-
-
 def bench_compare(a):
     import numpy as np
 
@@ -271,7 +260,7 @@ def bench_compare(a):
         steps = max(1, int(a.budget / ((time.perf_counter() - t) / 3)))
         s = dataclasses.replace(tuning.settings_from_config(aj.load_config()), steps=steps,
                                 learning_rate=a.lr)
-        tx = tuner_optimizer(s)
+        tx = tuning.make_optimizer(s)
         print(f"adam: the tuner's optimiser, {steps} steps sized to the budget "
               f"(lr {s.learning_rate} -> {s.learning_rate * s.lr_final:.3g})")
     else:

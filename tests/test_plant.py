@@ -19,7 +19,7 @@ from auvjax import (ConfigError, Current, LateralThruster, RealisticPlant, later
                     list_scenarios, load_config, perturb_vehicle, plant_from_config, saturate,
                     scenario_file)
 from auvjax.cli import main
-from auvjax.cli.compare import compare
+from auvjax.jobs import compare_job as compare
 
 INF = math.inf
 SHIPPED = ("paper", "paper-ku05", "circle", "lawnmower", "current", "model-error",

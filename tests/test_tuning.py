@@ -20,9 +20,9 @@ from _two_devices import TwoDeviceRun
 import auvjax as aj
 from auvjax import load_config, to_toml
 from auvjax.cli import main
-from tuning import (DEFAULT_TUNE, TUNABLE, Batch, CostModel, CostWeights, ParamSpace, parse_tune,
-                    run_cost, sample_batch, settings_from_config, tune)
-from tuning._optimize import make_optimizer  # beside the optimiser's tests
+from tuning import (DEFAULT_TUNE, TUNABLE, Batch, CostModel, CostWeights, ParamSpace,
+                    make_optimizer, parse_tune, run_cost, sample_batch, settings_from_config,
+                    tune)
 from tuning._params import sections_of
 
 B = 4

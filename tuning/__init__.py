@@ -3,7 +3,7 @@
 The cost J(θ) is a Monte Carlo mean of tracking ISE and normalised control effort
 (:mod:`tuning._cost`), θ the log-parameters (:mod:`tuning._params`), the optimiser
 Adam with clipping, a cosine schedule, held-out selection and exact resume
-(:mod:`tuning._optimize`); ``auvjax tune`` is :mod:`tuning._cli`.
+(:mod:`tuning._optimize`); ``auvjax tune`` runs :func:`run_command` (:mod:`tuning._command`).
 
 Example:
     >>> import jax; jax.config.update("jax_enable_x64", True)
@@ -12,14 +12,15 @@ Example:
     >>> res = tuning.tune(cfg, tuning.settings_from_config(cfg))  # doctest: +SKIP
 """
 
-from ._cli import loss_figure as loss_figure
-from ._cli import run_command as run_command
-from ._cli import write_outputs as write_outputs
+from ._command import loss_figure as loss_figure
+from ._command import run_command as run_command
+from ._command import write_outputs as write_outputs
 from ._cost import CostAux as CostAux
 from ._cost import CostModel as CostModel
 from ._cost import CostWeights as CostWeights
 from ._cost import run_cost as run_cost
 from ._optimize import TuneResult as TuneResult
+from ._optimize import make_optimizer as make_optimizer
 from ._optimize import TuneSettings as TuneSettings
 from ._optimize import settings_from_config as settings_from_config
 from ._optimize import tune as tune

@@ -199,7 +199,7 @@ class CostModel:
 
     Args:
         base: the :class:`auvjax.Scenario` whose non-tuned values are kept.
-        space: a :class:`tuning._params.ParamSpace`.
+        space: a :class:`tuning.ParamSpace`.
         options: :class:`auvjax.SimOptions`; ``save_every`` is forced to None.
         weights: :class:`CostWeights`.
         gradient: ``"forward"`` or ``"reverse"`` (see :data:`GRADIENTS`).

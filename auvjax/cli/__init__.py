@@ -13,7 +13,6 @@ import argparse
 import importlib
 import sys
 
-from .._scenarios import scenario_file
 from ..batch.devices import default_cpu_devices, set_cpu_devices
 from ..config.io import load_config
 
@@ -33,11 +32,8 @@ def add_config_args(parser: argparse.ArgumentParser, scenario: bool = True) -> N
 
 def config_from_args(args):
     """Load the :class:`auvjax.Config` named by ``--scenario``, ``--config``, ``--set``."""
-    files = []
-    if getattr(args, "scenario", None):
-        files.append(scenario_file(args.scenario))
-    files += list(args.config)
-    return load_config(files=files, overrides=args.overrides)
+    return load_config(files=args.config, overrides=args.overrides,
+                       scenario=getattr(args, "scenario", None))
 
 
 def add_cpu_devices_arg(p, what: str) -> None:
@@ -54,15 +50,6 @@ def apply_cpu_devices(args) -> None:
     if k < 1:
         raise ValueError(f"--cpu-devices must be >= 1, got {k}")
     set_cpu_devices(k)
-
-
-def save_every_for(n_steps: int, target: int) -> int:
-    """The smallest divisor of ``n_steps`` giving at most ``target`` saved samples (for
-    the figures of a run saved with ``sim.save_every = none``)."""
-    for se in range(max(1, n_steps // target), n_steps + 1):
-        if n_steps % se == 0:
-            return se
-    return n_steps
 
 
 def build_parser() -> argparse.ArgumentParser:

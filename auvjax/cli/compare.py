@@ -1,4 +1,5 @@
-"""``auvjax compare``: the four controller modes on one plant condition (issue 5).
+"""``auvjax compare``: the parser of the ``compare`` job (:func:`auvjax.jobs.compare_job`),
+the four controller modes on one plant condition.
 
 Runs ``transition`` (the paper's smooth blend (29)-(31)), ``switch`` (a hard switch of
 tau_v at ``u = sqrt(u1 u2)``), ``under`` (f = 1) and ``full`` (f = 0) on the scenario and
@@ -24,89 +25,16 @@ bad input exits 2.
 from __future__ import annotations
 
 import argparse
-import dataclasses
-import json
-import sys
-import warnings
-from pathlib import Path as _FsPath
 
-import jax
-import numpy as np
-
-from .._simulate import simulate
-from ..config import SCHEMA, plant_from_config, to_toml
-from ..reports import COMPARE_MODES, compare_metrics, markdown_table
+from ..jobs import compare_job
 from . import add_config_args, config_from_args
 
-__all__ = ["register", "compare"]
-
-def _plant_lines(cfg) -> list[str]:
-    p = cfg.sections.get("plant", {})
-    on = [f"`plant.{k} = {v!r}`" for k, v in p.items() if v != SCHEMA["plant"][k][0]]
-    return on or ["nominal plant (the paper's perfect world: exact model, ideal actuators)"]
-
-
-def compare(cfg, outdir=None, figures: bool = True, modes=COMPARE_MODES, echo=print,
-            name: str | None = None) -> dict:
-    """Run ``modes`` on the scenario and plant of ``cfg``; write the outputs if ``outdir``.
-
-    Returns ``{mode: metrics}`` (:func:`auvjax.compare_metrics`).
-    """
-    if cfg.sim.precision == "float64" and not jax.config.jax_enable_x64:
-        jax.config.update("jax_enable_x64", True)
-    plant = plant_from_config(cfg)
-    n = cfg.sim.n_steps
-    se = cfg.sim.save_every
-    if se is None:  # the comparison needs samples: the largest divisor of n up to 10
-        se = max(d for d in range(1, 11) if n % d == 0)
-    results, trajs = {}, {}
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        for mode in modes:
-            opts = dataclasses.replace(cfg.sim, mode=mode, save_every=se)
-            sol = jax.block_until_ready(simulate(cfg.scenario, opts, plant=plant))
-            results[mode] = compare_metrics(sol, cfg.sim.horizon)
-            trajs[mode] = jax.tree.map(np.asarray, sol.trajectory)
-    seen = set()
-    for w in caught:
-        if str(w.message) not in seen:
-            seen.add(str(w.message))
-            print(f"auvjax: warning: {w.message}", file=sys.stderr)
-    table = markdown_table(results)
-    if outdir is not None:
-        outdir = _FsPath(outdir)
-        outdir.mkdir(parents=True, exist_ok=True)
-        (outdir / "compare.json").write_text(json.dumps(results, indent=2, allow_nan=False) + "\n")
-        head = [f"# Controller modes compared{f' on scenario `{name}`' if name else ''}", "",
-                "Plant: " + ", ".join(_plant_lines(cfg)) + ".", "",
-                f"Horizon {cfg.sim.horizon:g} s, dt = {cfg.sim.dt:g} s, {cfg.sim.precision}; "
-                f"peaks and `unproduced` on samples every {se} steps, the rest every step.", ""]
-        notes = ["", "`max_dtau_v` is the largest |tau_v(t+dt) - tau_v(t)|/dt of the commanded "
-                 "sway force over the run: the hard switch jumps there (and so does a "
-                 "told failure, which forces f to 1), the smooth transition does not. "
-                 "`unproduced` is the sway effort the plant did not deliver "
-                 "(speed-dependent thruster, saturation, failure).", ""]
-        (outdir / "compare.md").write_text("\n".join(head) + "\n" + table + "\n" + "\n".join(notes))
-        (outdir / "config.toml").write_text(to_toml(cfg.sections))
-        if figures:
-            from ..plots import write_compare_figures  # matplotlib: loaded only to draw
-
-            write_compare_figures(trajs, cfg.scenario, outdir, cfg.sim.horizon,
-                          f" ({name})" if name else "")
-    echo(table)
-    diverged = [m for m, r in results.items() if r["status"] != "ok"]
-    if diverged:
-        print("auvjax: warning: diverged: " + ", ".join(
-            f"{m} ({results[m]['status']} at t = {results[m]['t_end']} s)" for m in diverged),
-            file=sys.stderr)
-    if outdir is not None:
-        echo(f"outputs in {outdir}")
-    return results
+__all__ = ["register"]
 
 
 def _main(args) -> int:
     cfg = config_from_args(args)
-    compare(cfg, args.out, figures=not args.no_figures, name=args.scenario)
+    compare_job(cfg, args.out, figures=not args.no_figures, name=args.scenario)
     return 0
 
 

@@ -1,4 +1,5 @@
-"""``auvjax simulate``: run one scenario and write its trajectory, summary and figures.
+"""``auvjax simulate``: the parser of the ``simulate`` job (:func:`auvjax.jobs.simulate_job`),
+which runs one scenario and writes its trajectory, summary and figures.
 
 Outputs in ``--out DIR`` (default ``out/simulate``):
 
@@ -20,129 +21,18 @@ still written), 2 for bad input (one line on stderr, nothing run).
 from __future__ import annotations
 
 import argparse
-import json
-import sys
 import textwrap
-import time
-import warnings
-from pathlib import Path as _FsPath
 
-import jax
-import jax.monitoring
-import numpy as np
-
-from .._simulate import simulate
-from ..config import describe_schema, plant_from_config, to_toml
-from ..reports import summarize
+from ..config import describe_schema
+from ..jobs import simulate_job
 from . import add_config_args, config_from_args
 
-__all__ = ["register", "run"]
-
-def _fmt(x, unit="", spec=".4g"):
-    return "never" if x is None else f"{x:{spec}}{unit}"
-
-
-def _report(summary: dict, outdir) -> str:
-    fe, tr, mb, mt, dv = (summary[k] for k in
-                          ("final_errors", "transition", "max_abs_beta", "max_abs_tau",
-                           "max_dV2"))
-    lines = [
-        f"status: {summary['status']}  t_end = {_fmt(summary['t_end'], ' s')}  "
-        f"(wall {summary.get('wall_time_s', 0):.2f} s, compile {summary.get('compile_time_s', 0):.2f} s)",
-        f"final errors: x_e = {_fmt(fe['x_e'], ' m', '.3e')}, y_e = {_fmt(fe['y_e'], ' m', '.3e')}, "
-        f"psi_e = {_fmt(fe['psi_e'], ' rad', '.3e')}",
-        (f"transition 0 < f < 1: from {_fmt(tr['start'], ' s')} to {_fmt(tr['end'], ' s')} "
-         f"(u = {tr['u_start']:.4g} .. {tr['u_end']:.4g} m/s)") if summary["samples"] else
-        "transition window: not computed (no trajectory saved)",
-        f"max |beta| = {_fmt(mb['value'], ' rad')}"
-        + (f" at t = {_fmt(mb['t'], ' s')}" if mb["t"] is not None else ""),
-        f"max |tau_u|, |tau_v|, |tau_r| = {_fmt(mt['tau_u'], ' N')}, {_fmt(mt['tau_v'], ' N')}, "
-        f"{_fmt(mt['tau_r'], ' N m')}",
-        f"largest V2 step increase = {_fmt(dv['abs'], '', '.3e')} "
-        f"({_fmt(dv['rel'], ' of V2(0)', '.3e')})",
-        f"outputs in {outdir}",
-    ]
-    return "\n".join(lines)
-
-
-class _CompileTimer:
-    """Sum of JAX's trace, lowering and backend-compile durations while active [s]."""
-
-    EVENTS = ("/jax/core/compile/jaxpr_trace_duration",
-              "/jax/core/compile/jaxpr_to_mlir_module_duration",
-              "/jax/core/compile/backend_compile_duration")
-
-    def __init__(self):
-        self.seconds = 0.0
-
-    def _listen(self, event, duration, **_kw):
-        if event in self.EVENTS:
-            self.seconds += duration
-
-    def __enter__(self):
-        jax.monitoring.register_event_duration_secs_listener(self._listen)
-        return self
-
-    def __exit__(self, *exc):
-        try:
-            jax.monitoring.unregister_event_duration_listener(self._listen)
-        except (AttributeError, AssertionError, ValueError):  # pragma: no cover
-            pass
-        return False
-
-
-def run(cfg, outdir, figures: bool = True, echo=print) -> int:
-    """Simulate a :class:`auvjax.Config` and write the outputs to ``outdir``.
-
-    Returns the exit status: 0 ok, 1 diverged.
-    """
-    if cfg.sim.precision == "float64" and not jax.config.jax_enable_x64:
-        jax.config.update("jax_enable_x64", True)  # main() does this already
-    plant = plant_from_config(cfg)
-    outdir = _FsPath(outdir)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        t0 = time.perf_counter()
-        with _CompileTimer() as ct:
-            sol = simulate(cfg.scenario, cfg.sim, plant=plant)
-            sol = jax.block_until_ready(sol)
-        wall = time.perf_counter() - t0
-    for w in caught:
-        print(f"auvjax: warning: {w.message}", file=sys.stderr)
-
-    outdir.mkdir(parents=True, exist_ok=True)
-    summary = summarize(sol, cfg.scenario, cfg.sim)
-    summary["wall_time_s"] = wall
-    summary["compile_time_s"] = ct.seconds
-    summary["precision"] = cfg.sim.precision
-    written = []
-    if sol.trajectory is not None:
-        arrays = {k: np.asarray(v) for k, v in sol.trajectory._asdict().items()}
-        np.savez(outdir / "trajectory.npz", **arrays)
-        written.append("trajectory.npz")
-    (outdir / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
-    (outdir / "config.toml").write_text(to_toml(cfg.sections))
-    written += ["summary.json", "config.toml"]
-    if figures and sol.trajectory is not None:
-        from ..plots import write_paper_figures  # matplotlib: loaded only to draw
-
-        traj = type(sol.trajectory)(**arrays)
-        write_paper_figures(traj, cfg.scenario, outdir / "figures", summary)
-        written.append("figures/")
-    elif figures:
-        echo("no trajectory saved (sim.save_every = none): no trajectory.npz, no figures")
-    echo(_report(summary, outdir))
-    if summary["diverged"]:
-        print(f"auvjax: warning: the run diverged at t = {_fmt(summary['t_end'], ' s')}: "
-              f"status {summary['status']!r}, {summary['reason']}; outputs written to {outdir}",
-              file=sys.stderr)
-        return 1
-    return 0
+__all__ = ["register"]
 
 
 def _main(args) -> int:
-    cfg = config_from_args(args)  # ConfigError (ValueError) -> exit 2 in _cli.main
-    return run(cfg, args.out, figures=not args.no_figures)
+    cfg = config_from_args(args)  # ConfigError (ValueError) -> exit 2 in main
+    return simulate_job(cfg, args.out, figures=not args.no_figures)
 
 
 def register(subparsers) -> None:

@@ -15,6 +15,7 @@ import tomllib
 from typing import Any, Iterable
 
 from .._errors import ConfigError
+from .._scenarios import scenario_file
 from .build import build_scenario
 from .schema import PATH_KEYS, SCHEMA, check_value, toml_value
 
@@ -79,15 +80,20 @@ def _merge(target: dict, doc: dict, origin: str):
             target.setdefault(section, {})[key] = value
 
 
-def load_config(files: Iterable = (), overrides: Iterable[str] = (), doc: dict | None = None) -> Config:
+def load_config(files: Iterable = (), overrides: Iterable[str] = (), doc: dict | None = None,
+                scenario: str | None = None) -> Config:
     """Build a validated :class:`Config`.
 
     Args:
+        scenario: the name of a shipped scenario (:func:`auvjax.list_scenarios`), read
+            before the files.
         files: TOML files, applied in order (later ones win).
         overrides: ``section.key=value`` strings, applied last.
         doc: an extra already-parsed TOML mapping, applied after the files.
     """
     given: dict = {}
+    if scenario:
+        files = [scenario_file(scenario)] + list(files)
     for f in files:
         _merge(given, _read_toml(f), str(f))
     if doc:

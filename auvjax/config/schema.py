@@ -91,7 +91,7 @@ SCHEMA: dict[str, dict[str, tuple[Any, str, str]]] = {
                       "waypoints: [[x, y], ...] [m], >= 3 points (quintic spline)"),
         "abs_eps": (0.0, "float", "smoothing of |c_c| in (6) [1/m], 0 = paper (notes B4)"),
     },
-    # The simulated vehicle (auvjax._effects.RealisticPlant); every default is "off", and
+    # The simulated vehicle (auvjax.RealisticPlant, auvjax/plants/realistic.py); every default is "off", and
     # all off gives the nominal plant: the exact model (2) with ideal actuators.
     "plant": {
         "current_speed": (Current().speed, "float", "ocean current speed V_c [m/s] (Fossen 2011 §10.3), "
@@ -136,8 +136,8 @@ SCHEMA: dict[str, dict[str, tuple[Any, str, str]]] = {
         "derivatives": (_SIM.derivatives, "choice:" + "|".join(DERIVATIVES),
                         "rates of (12): hand-derived (fast) or jax.linearize (definition)"),
     },
-    # Monte Carlo (auvjax._montecarlo, `auvjax montecarlo`); validated by
-    # auvjax._montecarlo.check_montecarlo. Offsets and headings are taken relative to
+    # Monte Carlo (auvjax.batch, `auvjax montecarlo`); validated by
+    # auvjax.check_montecarlo. Offsets and headings are taken relative to
     # the path's Frenet frame at the virtual target's start (initial.s).
     "montecarlo": {
         "n": (1000, "int", "number of runs, >= 1"),

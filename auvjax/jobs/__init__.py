@@ -1,0 +1,9 @@
+"""The jobs behind the commands: each runs a configuration and writes its output
+directory, and is a function a notebook can call (the command line, :mod:`auvjax.cli`,
+only parses arguments and calls one). ``tune`` is the ``tuning`` package's
+:func:`tuning.run_command`."""
+
+from ._animate import animate_job as animate_job
+from ._compare import compare_job as compare_job
+from ._montecarlo import montecarlo_job as montecarlo_job
+from ._simulate import simulate_job as simulate_job

@@ -1,0 +1,121 @@
+"""The ``animate`` job: an animated GIF of a run (or of several Monte Carlo runs).
+
+Sources, in order:
+
+``source = DIR`` (``--from DIR``) with ``DIR/trajectory.npz``
+    a run written by ``auvjax simulate --out DIR``; its ``DIR/config.toml`` gives the
+    scenario (``--set`` applies on top of it: it changes what is drawn, e.g. the LOS
+    point's ``gains.k0``, not what ran).
+``source = DIR`` with ``DIR/runs.npz``
+    a batch written by ``auvjax montecarlo --out DIR``: it stores the sampled initial
+    states and each run's plant Table 1 (not trajectories), so the first ``--runs`` of
+    them are re-run with saved trajectories (:func:`auvjax.batch_trajectories`) under
+    the configuration of ``DIR/config.toml`` (which ``montecarlo`` writes; else
+    ``--scenario/--config/--set``), whose ``[plant]`` effects apply too.
+no ``source``
+    simulate the configuration of ``--scenario/--config/--set`` (tip: shorten it with
+    ``--set sim.horizon=40``).
+
+See :mod:`auvjax.animate` for what is drawn.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path as _FsPath
+
+import jax
+import numpy as np
+
+from .._simulate import simulate
+from .._state import State
+from .._vehicle import VehicleParams
+from ..animate import DEFAULT_FPS, DEFAULT_MAX_FRAMES, animate_runs, load_trajectory
+from ..batch import batch_trajectories
+from ..config import load_config, plant_from_config
+from ._common import save_every_for
+
+__all__ = ["animate_job"]
+
+
+def _config(spec: dict, cfg_file=None):
+    """The configuration: ``spec`` (scenario, configs, overrides) or, when it names no
+    file, the source's ``cfg_file`` with the overrides on top."""
+    if cfg_file is not None and not spec["scenario"] and not spec["configs"]:
+        return load_config(files=[cfg_file], overrides=spec["overrides"])
+    return load_config(files=spec["configs"], overrides=spec["overrides"],
+                       scenario=spec["scenario"])
+
+
+def _from_simulate(spec, d: _FsPath):
+    if not (d / "config.toml").is_file():
+        raise ValueError(f"--from {d}: trajectory.npz found but no config.toml next to it "
+                         "(write both with `auvjax simulate --out DIR`)")
+    cfg = _config(spec, d / "config.toml")
+    return [load_trajectory(d / "trajectory.npz")], cfg, None
+
+
+def _from_montecarlo(spec, d: _FsPath, runs: int):
+    cfg_file = d / "config.toml"
+    cfg = _config(spec, cfg_file if cfg_file.is_file() else None)
+    with np.load(d / "runs.npz") as data:
+        need = [f"initial_{f}" for f in State._fields] + [f"plant_{f}" for f in
+                                                          VehicleParams._fields]
+        missing = [k for k in need if k not in data.files]
+        if missing:
+            raise ValueError(f"--from {d}: runs.npz lacks {', '.join(missing[:4])}"
+                             + (" ..." if len(missing) > 4 else "")
+                             + " (write it with `auvjax montecarlo --out DIR`)")
+        n = int(np.shape(data["initial_x"])[0])
+        k = min(int(runs), n)
+        initial = State(**{f: np.asarray(data[f"initial_{f}"])[:k] for f in State._fields})
+        vehicle = VehicleParams(**{f: np.asarray(data[f"plant_{f}"])[:k] for f in
+                                   VehicleParams._fields})
+        status = ([str(s) for s in data["status_name"][:k]] if "status_name" in data.files
+                  else [""] * k)
+    opts = dataclasses.replace(cfg.sim, save_every=None)
+    se = save_every_for(opts.n_steps, 600)
+    # runs.npz holds each run's plant Table 1 (model error included); the other [plant]
+    # effects come from the config
+    traj, _ = batch_trajectories(cfg.scenario, opts, initial, vehicle, save_every=se,
+                                 plant=plant_from_config(cfg))
+    labels = [f"run {i} {s}".rstrip() for i, s in enumerate(status)]
+    jax.block_until_ready(traj)
+    return [traj], cfg, labels
+
+
+def animate_job(out, *, source=None, scenario=None, configs=(), overrides=(), runs: int = 8,
+                fps: int = DEFAULT_FPS, every=None, max_frames: int = DEFAULT_MAX_FRAMES,
+                echo=print) -> dict:
+    """Write the GIF ``out`` of ``source`` (a directory, see the module docstring) or of
+    a fresh run of the configuration (``scenario``, ``configs`` files, ``overrides``);
+    ``runs``: the first runs of a Monte Carlo source. Returns
+    :func:`auvjax.animate.animate_runs`'s info."""
+    if runs < 1:
+        raise ValueError(f"--runs must be >= 1, got {runs}")
+    spec = dict(scenario=scenario, configs=list(configs), overrides=list(overrides))
+    labels = None
+    if source is not None:
+        d = _FsPath(source)
+        if not d.is_dir():
+            raise ValueError(f"--from {d}: no such directory")
+        if (d / "trajectory.npz").is_file():
+            trajs, cfg, labels = _from_simulate(spec, d)
+        elif (d / "runs.npz").is_file():
+            trajs, cfg, labels = _from_montecarlo(spec, d, runs)
+        else:
+            raise ValueError(f"--from {d}: found neither trajectory.npz (from `auvjax simulate "
+                             "--out DIR`) nor runs.npz (from `auvjax montecarlo --out DIR`)")
+    else:
+        cfg = _config(spec)
+        opts = cfg.sim
+        if opts.save_every is None:
+            opts = dataclasses.replace(opts, save_every=save_every_for(opts.n_steps, 600))
+        sol = simulate(cfg.scenario, opts, plant=plant_from_config(cfg))
+        trajs = [sol.trajectory]
+    info = animate_runs(trajs, cfg.scenario, out, fps=fps, every=every,
+                        max_frames=max_frames, labels=labels)
+    echo(f"wrote {info['path']}: {info['frames']} frames at {info['fps']} fps, "
+         f"{info['size'][0]}x{info['size'][1]} px, {info['runs']} run(s), "
+         f"hull drawn {info['hull_scale']:.3g}x")
+    return info

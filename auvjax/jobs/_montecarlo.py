@@ -1,0 +1,134 @@
+"""The ``montecarlo`` job: many closed-loop runs over sampled starts and plants.
+
+Writes ``OUT/runs.npz`` (sampled inputs, each run's plant Table 1, per-run metrics,
+status), ``OUT/summary.json`` (counts by status, percentiles of every metric over the
+finished runs, throughput, compile time, devices, precision, plant, peak RSS),
+``OUT/config.toml`` (the resolved configuration, which ``auvjax animate --from OUT``
+reads) and ``OUT/figures/`` (spaghetti plot, start positions by status, metric CDFs).
+
+The ``[plant]`` section applies to every run: its effects (current, thrust limits,
+lag, lateral thruster, failure) and its ``error_*`` model error on top of the vehicle
+each run samples from ``[montecarlo]`` (:func:`auvjax.plant_of_run`).
+
+The batch is split over all JAX devices (:func:`auvjax.run_batch`); on a CPU, ask for one
+host device per core first (:func:`auvjax.set_cpu_devices`, which ``auvjax
+montecarlo --cpu-devices`` calls).
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import resource
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+
+from .._status import MC_STATUS, NOT_CONVERGED
+from .._vehicle import TABLE1
+from ..batch import batch_trajectories, check_montecarlo, run_batch, sample_runs, summarize
+from ..config import plant_errors, plant_from_config, to_toml
+from ..plants import perturb_vehicle
+from ..plots_mc import plot_metric_cdfs, plot_spaghetti, plot_starts
+from ._common import save_every_for
+
+__all__ = ["montecarlo_job"]
+
+
+def _peak_rss_mib() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KiB on Linux
+
+
+def montecarlo_job(cfg, outdir, *, n=None, seed=None, chunk=None, precision="float32",
+                   figures: bool = True, progress: bool = True, echo=print) -> dict:
+    """Run the ``[montecarlo]`` batch of ``cfg`` and write ``runs.npz``,
+    ``summary.json``, ``config.toml`` and ``figures/`` to ``outdir``.
+
+    ``n``, ``seed``, ``chunk`` override the section's keys; ``precision`` is the
+    batch's (default float32). Returns the summary (:func:`auvjax.summarize_batch` plus
+    timings, peak RSS and examples of diverged runs).
+    """
+    t_start = time.perf_counter()
+    mc = dict(cfg["montecarlo"])
+    for key, value in (("n", n), ("seed", seed), ("chunk", chunk)):
+        if value is not None:
+            mc[key] = value
+    mc = check_montecarlo(mc, cfg.scenario.vehicle)
+    opts = dataclasses.replace(cfg.sim, precision=precision, save_every=None)
+    sc = cfg.scenario
+    out = Path(outdir)
+    out.mkdir(parents=True, exist_ok=True)
+
+    t0 = time.perf_counter()
+    initial, vehicle = sample_runs(jax.random.key(mc["seed"]), mc["n"], sc, mc)
+    sample_s = time.perf_counter() - t0
+    perturbed = any(mc[f"rel_{e}"] > 0 for e in TABLE1) or mc["rel_all"] > 0
+    # [plant]: every run gets its effects; its error_* act on top of the run's vehicle
+    template, errors = plant_from_config(cfg), plant_errors(cfg)
+    plant_vehicle = vehicle if perturbed else None
+    plant_kw = dict(plant=template, plant_errors=errors if perturbed else None)
+    batch = run_batch(sc, opts, initial, plant_vehicle, chunk=mc["chunk"],
+                      progress=progress,
+                      converge_tol=mc["converge_tol"], **plant_kw)
+    if template is not None:  # record the Table 1 each run's plant actually had
+        vehicle = perturb_vehicle(vehicle, errors) if perturbed else jax.tree.map(
+            lambda a, p: np.full(np.shape(a), p), vehicle, template.vehicle)
+    summary = summarize(batch)
+
+    arrays = {f"initial_{f}": np.asarray(v) for f, v in initial._asdict().items()}
+    arrays.update({f"plant_{f}": np.asarray(v) for f, v in vehicle._asdict().items()})
+    arrays.update({f"final_{f}": np.asarray(v) for f, v in batch.final._asdict().items()})
+    arrays.update({f"metric_{k_}": v for k_, v in batch.metrics.items()})
+    arrays.update(status=batch.status, status_name=batch.status_names.astype(str),
+                  status_names=np.asarray(MC_STATUS), run_index=np.arange(batch.n),
+                  seed=np.asarray(mc["seed"]))
+    np.savez_compressed(out / "runs.npz", **arrays)
+    (out / "config.toml").write_text(to_toml(cfg.sections))
+
+    fig_s = 0.0
+    if figures:
+        t0 = time.perf_counter()
+        figs = out / "figures"
+        figs.mkdir(exist_ok=True)
+        k_traj = min(mc["n_trajectories"], batch.n)
+        if k_traj:
+            se = save_every_for(batch.info["n_steps"], 500)
+            idx = np.arange(k_traj)
+            traj, _ = batch_trajectories(sc, opts, initial, plant_vehicle,
+                                         indices=idx, save_every=se, **plant_kw)
+            plot_spaghetti(sc.path, traj, batch.status_names[idx], figs / "spaghetti.png",
+                           title=f"first {k_traj} of {batch.n} runs")
+        plot_starts(sc.path, np.asarray(initial.x), np.asarray(initial.y),
+                    batch.status_names, figs / "starts.png")
+        finished = (batch.status == 0) | (batch.status == NOT_CONVERGED)
+        plot_metric_cdfs(batch.metrics, finished, figs / "metrics_cdf.png")
+        fig_s = time.perf_counter() - t0
+
+    reasons = batch.reasons
+    summary.update(
+        seed=mc["seed"],
+        montecarlo=mc,
+        sample_s=sample_s,
+        figures_s=fig_s,
+        wall_s=time.perf_counter() - t_start,
+        peak_rss_mib=_peak_rss_mib(),
+        jax_version=jax.__version__,
+        diverged_examples=[{"run": int(i), "reason": reasons[i]}
+                           for i in np.flatnonzero(batch.diverged)[:20]],
+    )
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default))
+    echo(f"{batch.n} runs: {summary['converged']} converged, {summary['not_converged']} "
+          f"not converged, {summary['diverged']} diverged {summary['diverged_by_reason']}; "
+          f"{summary['throughput_steps_per_s']:.3g} steps/s on {summary['devices']} "
+          f"device(s), compile {summary['compile_s']:.1f} s, wall {summary['wall_s']:.1f} s "
+          f"-> {out}")
+    return summary
+
+
+def _json_default(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(type(o).__name__)
