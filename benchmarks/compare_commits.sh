@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Before/after speed of a change: bench_core.py and a short Monte Carlo batch
-# (bench_montecarlo.py) run alternately from a worktree of BASE and from this
-# checkout, ROUNDS times each, in the current environment. Results (JSON + logs) go to
-# OUT (default benchmarks/results/compare_<base>), one file per tree and round.
+# (bench_montecarlo.py) run alternately from worktrees of BASE and of HEAD (the last
+# commit: commit first), ROUNDS times each, in the current environment. Results (JSON
+# and logs) go to OUT (default benchmarks/results/compare_<base>_<head>), one file per
+# tree and round.
 #
 #   bash benchmarks/compare_commits.sh BASE [ROUNDS] [OUT]
 #
@@ -13,18 +14,19 @@ base=${1:?usage: compare_commits.sh BASE [ROUNDS] [OUT]}
 rounds=${2:-2}
 here=$(cd "$(dirname "$0")/.." && pwd)
 short=$(git -C "$here" rev-parse --short "$base")
-out=${3:-$here/benchmarks/results/compare_$short}
-mkdir -p "$out"
-wt=$(mktemp -d)/base
-git -C "$here" worktree add --detach "$wt" "$base" >/dev/null
-trap 'git -C "$here" worktree remove --force "$wt"' EXIT
 head=$(git -C "$here" rev-parse --short HEAD)
-{ echo "base $short, head $head (working tree), $(date -u +%FT%TZ)"; nproc; uptime
+out=${3:-$here/benchmarks/results/compare_${short}_$head}
+mkdir -p "$out"
+tmp=$(mktemp -d)
+git -C "$here" worktree add --detach "$tmp/base" "$base" >/dev/null
+git -C "$here" worktree add --detach "$tmp/head" "$head" >/dev/null
+trap 'git -C "$here" worktree remove --force "$tmp/base"; git -C "$here" worktree remove --force "$tmp/head"' EXIT
+{ echo "base $short, head $head, $(date -u +%FT%TZ)"; nproc; uptime
   grep -m1 "model name" /proc/cpuinfo || true; python -c "import jax; print('jax', jax.__version__)"
 } > "$out/machine.txt"
 for r in $(seq 1 "$rounds"); do
   for tree in base head; do
-    dir=$([ "$tree" = base ] && echo "$wt" || echo "$here")
+    dir=$tmp/$tree
     echo "round $r: $tree ($dir)"
     (cd "$dir" && PYTHONPATH="$dir" python benchmarks/bench_core.py --repeats 5 \
         --skip-autodiff-grad --out "$out/core_${tree}_$r.json" > "$out/core_${tree}_$r.log" 2>&1)
