@@ -48,6 +48,7 @@ from ._scenarios import scenario_description as scenario_description
 from ._scenarios import scenario_file as scenario_file
 from ._simulate import Metrics as Metrics
 from ._simulate import Solution as Solution
+from ._simulate import check_controller as check_controller
 from ._simulate import closed_loop_rhs as closed_loop_rhs
 from ._simulate import default_controller as default_controller
 from ._simulate import simulate as simulate

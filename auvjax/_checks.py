@@ -14,8 +14,9 @@ from ._errors import ConfigError
 
 __all__ = ["check_scenario", "check_masses", "concrete", "MASSES"]
 
-#: The masses of (3) that must be positive: ``(property, formula)``.
-MASSES = (("m_u", "m - X_udot"), ("m_v", "m - Y_vdot"), ("m_r", "I_z - N_rdot"))
+#: The masses of (3) that must be positive: ``(property, rigid-body term, added mass)``,
+#: ``property = term - added mass``.
+MASSES = (("m_u", "m", "X_udot"), ("m_v", "m", "Y_vdot"), ("m_r", "I_z", "N_rdot"))
 
 
 def concrete(x):
@@ -53,10 +54,10 @@ def check_masses(vp, where: str = "vehicle", hint: str = "") -> None:
     m = concrete(vp.m)
     if m is not None and not np.all(m > 0):
         raise ConfigError(f"{where}.m must be > 0, got {_fmt(m)}{hint}")
-    for key, label in MASSES:
+    for key, a, b in MASSES:
         val = concrete(getattr(vp, key))
         if val is not None and not np.all(val > 0):
-            raise ConfigError(f"{where}: {key} = {label} must be > 0, got {_fmt(val)}{hint}")
+            raise ConfigError(f"{where}: {key} = {a} - {b} must be > 0, got {_fmt(val)}{hint}")
 
 
 def check_scenario(sc) -> None:

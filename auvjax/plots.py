@@ -377,7 +377,7 @@ def _zoom_end(trajs: dict, horizon: float) -> float:
     """End of the time window that shows the transition: 1.5x the time f first reaches 1
     in the ``transition`` run (at least 10 s), else 30 s."""
     tr = trajs.get("transition")
-    if tr is not None:
+    if tr is not None and "f" in tr._fields:
         t, f = np.asarray(tr.t), np.asarray(tr.f)
         hit = np.flatnonzero(f >= 1.0)
         if hit.size:
@@ -389,8 +389,11 @@ _COLORS = {"transition": "C0", "switch": "C3", "under": "C2", "full": "C1"}
 
 
 def write_compare_figures(trajs: dict, scenario, outdir, horizon: float, title: str = "") -> list:
-    """``compare_path.png`` and ``compare_signals.png`` of the runs ``{mode: Trajectory}``."""
+    """``compare_path.png`` and ``compare_signals.png`` of the runs ``{name: trajectory}``
+    (the paper's modes, or any controllers: the f panel shows the runs that record f)."""
     outdir = _FsPath(outdir)
+    what = "controller modes" if set(trajs) <= set(_COLORS) else "controllers"
+    colors = {name: _COLORS.get(name, f"C{4 + i}") for i, name in enumerate(trajs)}
     written = []
     etas = np.concatenate([np.asarray(tr.eta) for tr in trajs.values()])
     lo, hi = float(etas.min()), float(etas.max())
@@ -401,13 +404,13 @@ def write_compare_figures(trajs: dict, scenario, outdir, horizon: float, title: 
     ax = fig.subplots()
     ax.plot(px, py, color="k", lw=1.0, ls="--", label="path")
     for mode, tr in trajs.items():
-        ax.plot(np.asarray(tr.x), np.asarray(tr.y), color=_COLORS.get(mode), lw=1.2, label=mode)
+        ax.plot(np.asarray(tr.x), np.asarray(tr.y), color=colors[mode], lw=1.2, label=mode)
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    ax.set_title(f"paths, four controller modes{title}", fontsize=10)
+    ax.set_title(f"paths, {len(trajs)} {what}{title}", fontsize=10)
     fig.savefig(outdir / "compare_path.png")
     written.append(outdir / "compare_path.png")
 
@@ -416,7 +419,7 @@ def write_compare_figures(trajs: dict, scenario, outdir, horizon: float, title: 
     axes = fig.subplots(5, 1, squeeze=True)
     for mode, tr in trajs.items():
         t = np.asarray(tr.t)
-        c = _COLORS.get(mode)
+        c = colors[mode]
         axes[0].plot(t, np.asarray(tr.y_e), color=c, lw=1.1, label=mode)
         axes[1].plot(t, np.asarray(tr.psi_e), color=c, lw=1.1, label=mode)
         z = t <= t_zoom
@@ -424,7 +427,8 @@ def write_compare_figures(trajs: dict, scenario, outdir, horizon: float, title: 
         axes[2].plot(t[z], np.asarray(tr.tau_v_act)[z], color=c, lw=1.0, ls="--")
         axes[3].plot(t, np.asarray(tr.tau_v) - np.asarray(tr.tau_v_act), color=c, lw=1.1,
                      label=mode)
-        axes[4].plot(t[z], np.asarray(tr.f)[z], color=c, lw=1.3, label=mode)
+        if "f" in tr._fields:
+            axes[4].plot(t[z], np.asarray(tr.f)[z], color=c, lw=1.3, label=mode)
     labels = [r"$y_e$ [m]", r"$\psi_e$ [rad]", r"$\tau_v$ [N]",
               r"$\tau_v - \tau_{v,act}$ [N]", "f (29) [-]"]
     for a, lab in zip(axes, labels):
@@ -436,7 +440,7 @@ def write_compare_figures(trajs: dict, scenario, outdir, horizon: float, title: 
                       fontsize=9)
     axes[3].set_title("sway force commanded but not produced", fontsize=9)
     axes[2].legend(fontsize=7, ncol=2)
-    fig.suptitle(f"four controller modes{title}", fontsize=10)
+    fig.suptitle(f"{len(trajs)} {what}{title}", fontsize=10)
     fig.savefig(outdir / "compare_signals.png")
     written.append(outdir / "compare_signals.png")
     return written

@@ -176,7 +176,7 @@ def compare_metrics(sol, horizon: float) -> dict:
         sol: the :class:`auvjax.Solution` (with a trajectory).
         horizon: the run's ``sim.horizon`` [s].
     """
-    m, fo, tr = sol.metrics, sol.final_output, sol.trajectory
+    m, fo, tr = sol.metrics, sol.final_errors, sol.trajectory
     out = {"status": STATUS[int(np.asarray(sol.status))], "t_end": _num(sol.t_end)}
     for k in ("ise_x_e", "ise_y_e", "ise_psi_e", "effort_u", "effort_v", "effort_r",
               "max_abs_tau_v", "max_dtau_v"):

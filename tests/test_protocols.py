@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import auvjax as aj
+import auvjax.jobs  # noqa: F401  (aj.jobs)
 
 OPTS = aj.SimOptions(dt=0.01, horizon=2.0, save_every=10, precision="float64")
 
@@ -146,3 +147,29 @@ def test_mode_option_next_to_another_controller_is_refused():
                     controller=YawDamper())
     with pytest.raises(ValueError, match=r"sim.mode must be one of"):
         aj.PaperController(mode="fast")
+
+
+def test_compare_and_tuning_cost_take_any_controller():
+    import tuning
+
+    cfg = aj.load_config(overrides=["sim.horizon=1.0", "sim.save_every=10",
+                                    "initial.r=0.2"])
+    res = aj.jobs.compare_job(cfg, None, figures=False, echo=lambda *_: None,
+                              controllers={"paper": aj.PaperController(), "toy": YawDamper()})
+    assert set(res) == {"paper", "toy"} and res["toy"]["status"] == "ok"
+    toy = aj.simulate(cfg.scenario, cfg.sim, controller=YawDamper())
+    assert res["toy"]["effort_r"] == pytest.approx(float(toy.metrics.effort_r), rel=1e-12)
+    assert res["toy"]["effort_r"] != pytest.approx(res["paper"]["effort_r"], rel=1e-3)
+    # the tuning cost of the toy controller: its runs, and gains it does not read
+    opts = aj.SimOptions(dt=0.01, horizon=1.0, save_every=None, precision="float64")
+    space = tuning.ParamSpace(("k3",))
+    batch = tuning.sample_batch(jax.random.key(0), 2, cfg.scenario, {"u0_min": 0.5})
+    model = tuning.CostModel(cfg.scenario, space, opts, tuning.CostWeights(),
+                             controller=YawDamper(), devices=jax.devices()[:1])
+    aux, g = model.value_and_grad(space.to_theta(cfg.scenario), batch)
+    runs = [aj.simulate(cfg.scenario._replace(initial=jax.tree.map(lambda a: a[i], batch.initial)),
+                        opts, aj.NominalPlant(jax.tree.map(lambda a: a[i], batch.vehicle)),
+                        YawDamper()) for i in range(2)]
+    expect = np.mean([float(tuning.run_cost(s.metrics, tuning.CostWeights())[0]) for s in runs])
+    assert float(aux.J) == pytest.approx(expect, rel=1e-12)
+    assert float(g["k3"]) == 0.0  # the toy law does not read k3

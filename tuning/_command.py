@@ -25,10 +25,16 @@ Outputs in ``--out DIR``:
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
 import os
 import time
+
+import jax
+import numpy as np
+
+from auvjax import path_point, plant_from_config, simulate, to_toml
 
 from ._cost import CostModel
 from ._optimize import settings_from_config, tune
@@ -63,10 +69,6 @@ def _compare(paper: dict, tuned: dict) -> dict:
 def build_report(cfg, result, converge_tol: float) -> dict:
     """Paper vs tuned gains on the held-out batch (training and ``[sim]`` horizons) and
     on the config's scenario."""
-    import dataclasses
-
-    import jax
-
     s, model, held = result.settings, result.model, result.heldout_batch
     theta0 = result.space.to_theta(cfg.scenario)
     rep = {"heldout_train_horizon": _compare(model.evaluate(theta0, held, converge_tol),
@@ -75,7 +77,8 @@ def build_report(cfg, result, converge_tol: float) -> dict:
     long_opts = dataclasses.replace(cfg.sim, save_every=None, precision=s.precision)
     if (long_opts.dt, long_opts.horizon) != (s.dt, s.horizon):
         lm = CostModel(cfg.scenario, result.space, long_opts, s.weights(),
-                       plant=model.plant, plant_errors=model.plant_errors)
+                       plant=model.plant, plant_errors=model.plant_errors,
+                       controller=model.controller)
         rep["heldout_sim_horizon"] = _compare(lm.evaluate(theta0, held, converge_tol),
                                               lm.evaluate(result.best_theta, held,
                                                           converge_tol))
@@ -93,7 +96,6 @@ def loss_figure(result):
     """Loss curves of a :class:`tuning.TuneResult` as a matplotlib Figure (no pyplot
     state): the training minibatch cost per step, the held-out cost where evaluated,
     and the Table 3 gains' held-out cost for reference."""
-    import numpy as np
     from matplotlib.figure import Figure
 
     h = result.history
@@ -115,15 +117,10 @@ def loss_figure(result):
 
 
 def _figures(cfg, result, figdir):
-    import dataclasses
-
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import numpy as np
-
-    from auvjax import path_point, plant_from_config, simulate
 
     os.makedirs(figdir, exist_ok=True)
     fig = loss_figure(result)
@@ -134,11 +131,11 @@ def _figures(cfg, result, figdir):
     sc1 = result.space.apply(result.best_theta, sc0)
     sc1 = jax_tree_floats(sc1)
     plant = plant_from_config(cfg)  # the [plant] effects, as in training (None: exact)
-    runs = {"paper (Table 3)": simulate(sc0, opts, plant), "tuned": simulate(sc1, opts, plant)}
+    ctl = result.model.controller
+    runs = {"paper (Table 3)": simulate(sc0, opts, plant, ctl),
+            "tuned": simulate(sc1, opts, plant, ctl)}
     eta = np.linspace(0.0, float(np.max(np.asarray(runs["tuned"].trajectory.eta))) * 1.05 + 1.0,
                       600)
-    import jax
-
     p = jax.vmap(lambda e: path_point(sc0.path, e))(jax.numpy.asarray(eta))
     fig, ax = plt.subplots(figsize=(6.4, 5.0))
     ax.plot(np.asarray(p.x), np.asarray(p.y), "k--", lw=1, label="path")
@@ -174,17 +171,11 @@ def _figures(cfg, result, figdir):
 
 def jax_tree_floats(sc):
     """Scenario with concrete Python floats for its scalar leaves (validation-friendly)."""
-    import jax
-    import numpy as np
-
     return jax.tree.map(lambda a: float(a) if np.ndim(a) == 0 else a, sc)
 
 
 def write_outputs(out_dir, cfg, result, converge_tol=0.1, figures=True) -> dict:
     """Write gains.toml, gains.json, history.csv, report.json and figures/."""
-    from auvjax import to_toml
-
-
     os.makedirs(out_dir, exist_ok=True)
     secs = sections_of(result.best_values, cfg.scenario)
     with open(os.path.join(out_dir, "gains.toml"), "w") as fh:

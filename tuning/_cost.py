@@ -43,8 +43,8 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import PartitionSpec as P
 
-from auvjax import (SCHEMA, STATUS, SimOptions, cast, plant_context, plant_of_run, run_dtype, shard_runs,
-                    simulate)
+from auvjax import (SCHEMA, STATUS, SimOptions, cast, check_controller, default_controller,
+                    plant_context, plant_of_run, run_dtype, shard_runs, simulate)
 
 from ._sampling import Batch
 
@@ -119,10 +119,10 @@ def _summary(t: RunTerms, w: CostWeights, bad_grad) -> CostAux:
                    ise_psi_e=mean_ok(t.ise_psi_e), diverged=1.0 - n_ok / n, bad_grad=bad_grad)
 
 
-def _run(theta, ini, veh, ctx, weights, space, options) -> RunTerms:
+def _run(theta, ini, veh, ctx, weights, space, options, controller) -> RunTerms:
     base, template, errors = ctx
     sc = space.apply(theta, base)._replace(initial=ini)
-    sol = simulate(sc, options, plant=plant_of_run(template, errors, veh))
+    sol = simulate(sc, options, plant=plant_of_run(template, errors, veh), controller=controller)
     J, tr, ef = run_cost(sol.metrics, weights)
     m = sol.metrics
     return RunTerms(J=J, tracking=tr, effort=ef, ise_x_e=m.ise_x_e, ise_y_e=m.ise_y_e,
@@ -130,16 +130,17 @@ def _run(theta, ini, veh, ctx, weights, space, options) -> RunTerms:
                     final_x_e=sol.final_errors.x_e, final_y_e=sol.final_errors.y_e)
 
 
-def _per_run_terms(theta, batch, ctx, weights, *, space, options) -> RunTerms:
-    f = partial(_run, ctx=ctx, weights=weights, space=space, options=options)
+def _per_run_terms(theta, batch, ctx, weights, *, space, options, controller) -> RunTerms:
+    f = partial(_run, ctx=ctx, weights=weights, space=space, options=options,
+                controller=controller)
     return jax.vmap(f, in_axes=(None, 0, 0))(theta, batch.initial, batch.vehicle)
 
 
-def _per_run_grads(theta, batch, ctx, weights, *, space, options, mode):
+def _per_run_grads(theta, batch, ctx, weights, *, space, options, controller, mode):
     """``(∇_θ J_i, RunTerms)`` of every run of ``batch``."""
 
     def one(th, ini, veh):
-        t = _run(th, ini, veh, ctx, weights, space, options)
+        t = _run(th, ini, veh, ctx, weights, space, options, controller)
         return t.J, t
 
     # forward: one tangent per tuned parameter, memory flat in the horizon;
@@ -172,10 +173,11 @@ def _mean_grad(grads, t: RunTerms):
 
 
 @lru_cache(maxsize=32)
-def _programs(space, options, mode, devices: tuple):
+def _programs(space, options, controller, mode, devices: tuple):
     """The compiled ``terms``, ``value`` and ``value_and_grad`` of one configuration."""
-    terms = _sharded(partial(_per_run_terms, space=space, options=options), devices)
-    grads = _sharded(partial(_per_run_grads, space=space, options=options, mode=mode), devices)
+    static = dict(space=space, options=options, controller=controller)
+    terms = _sharded(partial(_per_run_terms, **static), devices)
+    grads = _sharded(partial(_per_run_grads, mode=mode, **static), devices)
 
     def value(theta, batch, ctx, weights):
         return _summary(terms(theta, batch, ctx, weights), weights, jnp.int32(0))
@@ -213,14 +215,17 @@ class CostModel:
         devices: the JAX devices a batch is split over (default: all of
             ``jax.devices()``; the ``auvjax`` CLI makes one per CPU core). A batch of
             ``B`` runs uses the largest number of them that divides ``B``.
+        controller: the :class:`auvjax.Controller` of every run (default: the paper's
+            in ``options.mode``), with its default parameters for the tuned scenario.
 
-    The compiled programs are cached by the static ``space``, ``options``, gradient
-    mode and devices (and ``jit`` by batch shape), so two models that differ only in
+    The compiled programs are cached by the static ``space``, ``options``,
+    ``controller``, gradient mode and devices (and ``jit`` by batch shape), so two models that differ only in
     their scenario values or weights share them.
     """
 
     def __init__(self, base, space, options: SimOptions, weights: CostWeights,
-                 gradient: str = "forward", devices=None, plant=None, plant_errors=None):
+                 gradient: str = "forward", devices=None, plant=None, plant_errors=None,
+                 controller=None):
         import dataclasses
 
         if gradient not in GRADIENTS:
@@ -232,6 +237,10 @@ class CostModel:
         self.base, self.space, self.gradient = base, space, gradient
         self.weights = CostWeights(**{k: float(w) for k, w in weights._asdict().items()})
         self.options = dataclasses.replace(options, save_every=None)
+        if controller is None:
+            controller = default_controller(self.options)
+        check_controller(controller, self.options)
+        self.controller = controller
         dtype = run_dtype(options.precision)
         self.plant = plant
         self.plant_errors = {k: float(v) for k, v in (plant_errors or {}).items()}
@@ -243,7 +252,8 @@ class CostModel:
     def _programs(self, batch: Batch):
         n = jax.tree.leaves(batch.initial)[0].shape[0]
         k = max(d for d in range(1, len(self.devices) + 1) if n % d == 0)
-        return _programs(self.space, self.options, self.gradient, self.devices[:k])
+        return _programs(self.space, self.options, self.controller, self.gradient,
+                         self.devices[:k])
 
     def value(self, theta, batch: Batch) -> CostAux:
         """:class:`CostAux` of θ on ``batch`` (forward only)."""

@@ -175,9 +175,12 @@ def _aux_dict(aux) -> dict:
     return {k: float(v) for k, v in aux._asdict().items()}
 
 
-def _fingerprint(s: TuneSettings, cfg) -> dict:
+def _fingerprint(s: TuneSettings, cfg, controller=None) -> dict:
     secs = {k: v for k, v in cfg.sections.items() if k != "tuning"}
-    return {"settings": s.as_dict(), "config": json.loads(json.dumps(secs, default=str))}
+    fp = {"settings": s.as_dict(), "config": json.loads(json.dumps(secs, default=str))}
+    if controller is not None:
+        fp["controller"] = repr(controller)
+    return fp
 
 
 def _save(path, tree, key, meta):
@@ -217,7 +220,8 @@ def _first_difference(a, b, prefix=""):
 
 
 def tune(cfg, settings: TuneSettings, out_dir: Optional[str] = None, resume: bool = False,
-         stop_after: Optional[int] = None, progress: bool = True) -> TuneResult:
+         stop_after: Optional[int] = None, progress: bool = True,
+         controller=None) -> TuneResult:
     """Run (or resume) the tuning loop of the module docstring.
 
     Args:
@@ -228,10 +232,13 @@ def tune(cfg, settings: TuneSettings, out_dir: Optional[str] = None, resume: boo
         stop_after: stop after this many steps of *this* call (checkpoint written),
             as if interrupted; ``None`` runs to ``settings.steps``.
         progress: show a tqdm bar (loss, held-out loss, gradient norm).
+        controller: the :class:`auvjax.Controller` of the runs (default: the paper's, in
+            ``[sim] mode``); the tuned names set the scenario values its default
+            parameters read.
     """
     s = settings
     ckpt = os.path.join(out_dir, CHECKPOINT) if out_dir else None
-    fp = _fingerprint(s, cfg)
+    fp = _fingerprint(s, cfg, controller)
     if resume:  # refuse before any work
         if not ckpt or not os.path.exists(ckpt):
             raise ValueError(f"--resume: no checkpoint at {ckpt!r}")
@@ -250,7 +257,7 @@ def tune(cfg, settings: TuneSettings, out_dir: Optional[str] = None, resume: boo
     opts = s.sim_options(cfg.sim)
     plant, errors = plant_from_config(cfg), plant_errors(cfg)
     model = CostModel(sc, space, opts, s.weights(), gradient=s.gradient, plant=plant,
-                      plant_errors=errors)
+                      plant_errors=errors, controller=controller)
     tx = make_optimizer(s)
     theta0 = space.to_theta(sc)
     opt0 = tx.init(theta0)

@@ -14,7 +14,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._checks import MASSES, check_masses
+from .._checks import MASSES
 from .._errors import ConfigError
 from .._numerics import wrap_angle
 from .._options import cast, run_dtype
@@ -79,16 +79,12 @@ def check_montecarlo(mc: Optional[dict] = None, vehicle: VehicleParams = Vehicle
           for k in TABLE1}
     hi = {k: max(getattr(vehicle, k) * (1 - rel[k]), getattr(vehicle, k) * (1 + rel[k]))
           for k in TABLE1}
-    for name, formula in MASSES:
-        a, b = (x.strip() for x in formula.split("-"))
-        worst = VehicleParams(**{a: lo[a], b: hi[b]})
-        try:
-            check_masses(worst)
-        except ConfigError:
+    for name, a, b in MASSES:
+        if lo[a] - hi[b] <= 0:
             raise ConfigError(
-                f"montecarlo.rel_{a}/rel_{b}: the plant's {name} = {formula} can reach "
-                f"{getattr(worst, name):.4g} <= 0 over the uncertainty box; reduce them"
-            ) from None
+                f"montecarlo.rel_{a}/rel_{b}: the plant's {name} = {a} - {b} can reach "
+                f"{lo[a] - hi[b]:.4g} <= 0 over the uncertainty box; reduce them"
+            )
     return out
 
 

@@ -32,6 +32,7 @@ from pathlib import Path as _FsPath
 import jax
 import numpy as np
 
+from .._options import SimOptions
 from .._simulate import simulate
 from ..config import SCHEMA, plant_from_config, to_toml
 from ..plots import write_compare_figures
@@ -47,11 +48,18 @@ def _plant_lines(cfg) -> list[str]:
 
 
 def compare_job(cfg, outdir=None, figures: bool = True, modes=COMPARE_MODES, echo=print,
-            name: str | None = None) -> dict:
-    """Run ``modes`` on the scenario and plant of ``cfg``; write the outputs if ``outdir``.
+                name: str | None = None, controllers: dict | None = None) -> dict:
+    """Run the paper controller's ``modes`` (or ``controllers``, ``{name: Controller}``)
+    on the scenario and plant of ``cfg``; write the outputs if ``outdir``.
 
-    Returns ``{mode: metrics}`` (:func:`auvjax.compare_metrics`).
+    Returns ``{mode or name: metrics}`` (:func:`auvjax.compare_metrics`).
     """
+    if controllers is None:
+        runs = {m: (dataclasses.replace(cfg.sim, mode=m), None) for m in modes}
+    else:  # the options' mode configures only the default controller
+        plain = dataclasses.replace(cfg.sim, mode=SimOptions.mode,
+                                    derivatives=SimOptions.derivatives)
+        runs = {k: (plain, c) for k, c in controllers.items()}
     if cfg.sim.precision == "float64" and not jax.config.jax_enable_x64:
         jax.config.update("jax_enable_x64", True)
     plant = plant_from_config(cfg)
@@ -62,9 +70,10 @@ def compare_job(cfg, outdir=None, figures: bool = True, modes=COMPARE_MODES, ech
     results, trajs = {}, {}
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        for mode in modes:
-            opts = dataclasses.replace(cfg.sim, mode=mode, save_every=se)
-            sol = jax.block_until_ready(simulate(cfg.scenario, opts, plant=plant))
+        for mode, (opts, controller) in runs.items():
+            opts = dataclasses.replace(opts, save_every=se)
+            sol = jax.block_until_ready(simulate(cfg.scenario, opts, plant=plant,
+                                                 controller=controller))
             results[mode] = compare_metrics(sol, cfg.sim.horizon)
             trajs[mode] = jax.tree.map(np.asarray, sol.trajectory)
     seen = set()

@@ -41,12 +41,14 @@ def _peak_rss_mib() -> float:
 
 
 def montecarlo_job(cfg, outdir, *, n=None, seed=None, chunk=None, precision="float32",
-                   figures: bool = True, progress: bool = True, echo=print) -> dict:
+                   figures: bool = True, progress: bool = True, echo=print,
+                   controller=None) -> dict:
     """Run the ``[montecarlo]`` batch of ``cfg`` and write ``runs.npz``,
     ``summary.json``, ``config.toml`` and ``figures/`` to ``outdir``.
 
     ``n``, ``seed``, ``chunk`` override the section's keys; ``precision`` is the
-    batch's (default float32). Returns the summary (:func:`auvjax.summarize_batch` plus
+    batch's (default float32); ``controller`` any :class:`auvjax.Controller` (default:
+    the paper's in ``[sim] mode``). Returns the summary (:func:`auvjax.summarize_batch` plus
     timings, peak RSS and examples of diverged runs).
     """
     t_start = time.perf_counter()
@@ -67,7 +69,8 @@ def montecarlo_job(cfg, outdir, *, n=None, seed=None, chunk=None, precision="flo
     # [plant]: every run gets its effects; its error_* act on top of the run's vehicle
     template, errors = plant_from_config(cfg), plant_errors(cfg)
     plant_vehicle = vehicle if perturbed else None
-    plant_kw = dict(plant=template, plant_errors=errors if perturbed else None)
+    plant_kw = dict(plant=template, plant_errors=errors if perturbed else None,
+                    controller=controller)
     batch = run_batch(sc, opts, initial, plant_vehicle, chunk=mc["chunk"],
                       progress=progress,
                       converge_tol=mc["converge_tol"], **plant_kw)

@@ -1,0 +1,42 @@
+"""Table of a ``compare_commits.sh`` result: for every timing, the median over rounds of
+base and head (the median of each run's repeats, as the scripts report it), their
+ratio head/base, and the spread over all repeats of both trees.
+
+    python benchmarks/compare_summary.py benchmarks/results/compare_<base>_<head>
+"""
+
+from __future__ import annotations
+
+import glob
+import json
+import os
+import statistics
+import sys
+
+
+def _rows(d: str, tree: str) -> dict:
+    """``{name: [all repeat times in s]}`` over the rounds of one tree."""
+    rows: dict = {}
+    for f in sorted(glob.glob(os.path.join(d, f"core_{tree}_*.json"))):
+        res = json.load(open(f))
+        for k, r in res.get("forward", {}).items():
+            rows.setdefault(f"single run 150 s, {k}", []).extend(r["runs_s"])
+            rows.setdefault(f"compile, {k}", []).append(r["compile_s"])
+    for f in sorted(glob.glob(os.path.join(d, f"mc_{tree}_*.json"))):
+        res = json.load(open(f))
+        for k, r in res.get("batch", {}).items():
+            rows.setdefault(f"batch {res['horizon']:g} s, {k}", []).extend(r["repeats_s"])
+    return rows
+
+
+def main(d: str) -> None:
+    base, head = _rows(d, "base"), _rows(d, "head")
+    print(f"| timing [s] | base | head | head / base | runs |\n|---|---:|---:|---:|---:|")
+    for k in base:
+        if k in head:
+            b, h = statistics.median(base[k]), statistics.median(head[k])
+            print(f"| {k} | {b:.4g} | {h:.4g} | {h / b:.3f} | {len(base[k])}+{len(head[k])} |")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1])
