@@ -111,6 +111,15 @@ def test_toy_controller_and_plant_run_through_run_batch():
     assert not np.allclose(b.final.psi, aj.run_batch(sc, opts, ini, devices=1).final.psi)
     traj, status = aj.batch_trajectories(sc, opts, ini, controller=YawDamper(), save_every=10)
     assert np.all(status == 0) and traj.r.shape == (n, 11)
+    # the toy plant, the same for every run of the batch
+    bt = aj.run_batch(sc, opts, ini, plant=Drift(), controller=YawDamper(), devices=1)
+    one = [aj.simulate(sc._replace(initial=jax.tree.map(lambda a: a[i], ini)), opts,
+                       plant=Drift(), controller=YawDamper()) for i in range(n)]
+    np.testing.assert_allclose(bt.final.u, [float(s.final.u) for s in one], rtol=1e-12)
+    np.testing.assert_allclose(bt.final.u, 0.1 + 1.0 * 1.0, rtol=1e-12)  # u0 + thrust t / m
+    assert bt.info["plant"] == "Drift"
+    with pytest.raises(ValueError, match=r"plant: expected an auvjax\.Plant, got object"):
+        aj.run_batch(sc, opts, ini, plant=object())
 
 
 def test_paper_controller_and_plants_satisfy_the_protocols():

@@ -35,6 +35,7 @@ from .._simulate import check_controller, default_controller, simulate
 from .._state import State
 from .._status import DIVERGED, MC_STATUS, NOT_CONVERGED, REASONS
 from .._vehicle import VehicleParams
+from ..plants.realistic import RealisticPlant
 from ..plants.runs import plant_context, plant_of_run
 from .devices import auto_chunk, fetch_batch, put_batch, resolve_devices, shard_runs
 
@@ -108,6 +109,13 @@ def _controller(controller, opts):
     return controller
 
 
+def _plant_kind(plant) -> str:
+    """``exact`` (each run's nominal model), ``realistic`` or the plant's class name."""
+    if plant is None:
+        return "exact"
+    return "realistic" if isinstance(plant, RealisticPlant) else type(plant).__name__
+
+
 def _one_run(sc, ini, veh, opts, controller, template=None, errors=None):
     sc = sc._replace(initial=ini)
     sol = simulate(sc, opts, plant_of_run(template, errors, veh), controller)
@@ -151,7 +159,9 @@ def run_batch(scenario: Scenario, options: SimOptions, initial: State,
         initial: :class:`auvjax.State` with leaves of shape ``(n,)``.
         plant_vehicle: optional :class:`auvjax.VehicleParams` with leaves of shape ``(n,)``.
         plant: optional :class:`auvjax.RealisticPlant` whose effects every run gets
-            (e.g. ``auvjax.plant_from_config(cfg)``, the ``[plant]`` section).
+            (e.g. ``auvjax.plant_from_config(cfg)``, the ``[plant]`` section), with each
+            run's ``plant_vehicle``; without ``plant_vehicle``, any
+            :class:`auvjax.Plant`, the same for every run.
         plant_errors: ``{Table 1 name: relative error}`` applied on top of each run's
             ``plant_vehicle`` (``[plant] error_*``; needs ``plant`` and ``plant_vehicle``).
         chunk: runs per compiled call (rounded up to a multiple of the device count);
@@ -242,7 +252,7 @@ def run_batch(scenario: Scenario, options: SimOptions, initial: State,
     far = (np.abs(xe) >= converge_tol) | (np.abs(ye) >= converge_tol) | ~np.isfinite(xe + ye)
     status = np.where(reached & far, NOT_CONVERGED, status).astype(np.int32)
     info = dict(n_steps=n_steps, dt=opts.dt, horizon=opts.horizon, precision=str(dtype),
-                plant="exact" if plant is None else "realistic",
+                plant=_plant_kind(plant),
                 devices=ndev, device_kind=str(devs[0].platform), chunk=chunk,
                 n_chunks=n_chunks, compile_s=compile_s, run_s=run_s,
                 converge_tol=float(converge_tol), max_error=opts.max_error, mode=opts.mode)

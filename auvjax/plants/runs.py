@@ -4,6 +4,7 @@ tuner, and the one check of its arguments."""
 from __future__ import annotations
 
 from .._options import cast
+from .base import Plant
 from .nominal import NominalPlant
 from .realistic import RealisticPlant, perturb_vehicle
 
@@ -32,9 +33,11 @@ def plant_context(plant, plant_errors, per_run_vehicles: bool, dt, dtype):
     """Validate batch plant arguments before tracing; return ``(template, errors)`` cast
     to ``dtype`` for :func:`plant_of_run` (``(None, None)``: exact model).
 
-    ``plant``: ``None`` or a :class:`auvjax.RealisticPlant` template; ``plant_errors``:
-    ``{Table 1 name: relative error}``, applied on top of per-run vehicles, so it needs
-    both a template and ``per_run_vehicles``. Raises ``ValueError`` (or
+    ``plant``: ``None``, any :class:`auvjax.Plant` that every run drives (without
+    ``per_run_vehicles``), or a :class:`auvjax.RealisticPlant` template whose vehicle
+    each run replaces (with them); ``plant_errors``: ``{Table 1 name: relative
+    error}``, applied on top of per-run vehicles, so it needs both a template and
+    ``per_run_vehicles``. Raises ``ValueError`` (or
     :class:`auvjax.ConfigError` from :meth:`auvjax.RealisticPlant.check`) naming the
     argument.
     """
@@ -43,13 +46,16 @@ def plant_context(plant, plant_errors, per_run_vehicles: bool, dt, dtype):
             raise ValueError("plant_errors: given without a plant template (pass plant=, "
                              "e.g. auvjax.plant_from_config(cfg))")
         return None, None
-    if not isinstance(plant, RealisticPlant):
-        raise ValueError(f"plant: expected an auvjax.RealisticPlant template, got "
-                         f"{type(plant).__name__}")
+    if not isinstance(plant, Plant):
+        raise ValueError(f"plant: expected an auvjax.Plant, got {type(plant).__name__}")
+    if per_run_vehicles and not isinstance(plant, RealisticPlant):
+        raise ValueError(f"plant: expected an auvjax.RealisticPlant template (its vehicle is "
+                         f"replaced by each run's plant_vehicle), got {type(plant).__name__}")
     errors = {k: float(v) for k, v in (plant_errors or {}).items()}
     if errors and not per_run_vehicles:
         raise ValueError("plant_errors: apply to each run's plant_vehicle; without "
                          "plant_vehicle put the model error in plant.vehicle instead")
-    perturb_vehicle(plant.vehicle, errors)  # names checked before tracing
+    if errors:
+        perturb_vehicle(plant.vehicle, errors)  # names checked before tracing
     plant.check(dt)
     return cast(plant, dtype), cast(errors, dtype)
