@@ -1,24 +1,5 @@
-"""``auvjax animate``: the parser of the ``animate`` job (:func:`auvjax.jobs.animate_job`),
-an animated GIF of a run (or of several Monte Carlo runs).
-
-Sources, in order:
-
-``--from DIR`` with ``DIR/trajectory.npz``
-    a run written by ``auvjax simulate --out DIR``; its ``DIR/config.toml`` gives the
-    scenario (``--set`` applies on top of it: it changes what is drawn, e.g. the LOS
-    point's ``gains.k0``, not what ran).
-``--from DIR`` with ``DIR/runs.npz``
-    a batch written by ``auvjax montecarlo --out DIR``: it stores the sampled initial
-    states and each run's plant Table 1 (not trajectories), so the first ``--runs`` of
-    them are re-run with saved trajectories (:func:`auvjax.batch_trajectories`) under
-    the configuration of ``DIR/config.toml`` (which ``montecarlo`` writes; else
-    ``--scenario/--config/--set``), whose ``[plant]`` effects apply too.
-no ``--from``
-    simulate the configuration of ``--scenario/--config/--set`` (tip: shorten it with
-    ``--set sim.horizon=40``).
-
-See :mod:`auvjax.animate` for what is drawn. Exit status 0, or 2 for bad input.
-"""
+"""``auvjax animate``: the parser of the ``animate`` job; its sources are described by
+:func:`auvjax.jobs.animate_job`. Exit status 0, or 2 for bad input."""
 
 from __future__ import annotations
 

@@ -1,26 +1,6 @@
-"""``auvjax compare``: the parser of the ``compare`` job (:func:`auvjax.jobs.compare_job`),
-the four controller modes on one plant condition.
-
-Runs ``transition`` (the paper's smooth blend (29)-(31)), ``switch`` (a hard switch of
-tau_v at ``u = sqrt(u1 u2)``), ``under`` (f = 1) and ``full`` (f = 0) on the scenario and
-plant of the configuration (``--scenario``, ``--config``, ``--set``) and writes, in
-``--out DIR``:
-
-``compare.json``
-    ``{mode: metrics}`` for the four modes (:func:`auvjax.compare_metrics`; JSON-safe,
-    no NaN).
-``compare.md``
-    the table of those metrics, modes as columns, with the plant condition.
-``compare_path.png``, ``compare_signals.png``
-    the four runs overlaid: paths in the plane; y_e, psi_e, commanded (solid) and
-    produced (dashed) tau_v over the transition, and f against t. The hard switch's jump
-    of tau_v shows next to the smooth transition.
-``config.toml``
-    the resolved configuration.
-
-A diverged mode is reported (status, t_end) but does not fail the command (exit 0);
-bad input exits 2.
-"""
+"""``auvjax compare``: the parser of the ``compare`` job; the outputs are described by
+:func:`auvjax.jobs.compare_job`. A diverged mode is reported but does not fail the
+command (exit 0); bad input exits 2."""
 
 from __future__ import annotations
 

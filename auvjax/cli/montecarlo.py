@@ -1,16 +1,17 @@
-"""``auvjax montecarlo``: the parser of the ``montecarlo`` job
-(:func:`auvjax.jobs.montecarlo_job`), many closed-loop runs over sampled starts and plants.
+"""``auvjax montecarlo``: the parser of the ``montecarlo`` job; the outputs are described
+by :func:`auvjax.jobs.montecarlo_job`, whose module docstring opens ``--help``."""
 
-Writes ``OUT/runs.npz`` (sampled inputs, each run's plant Table 1, per-run metrics,
-status), ``OUT/summary.json`` (counts by status, percentiles of every metric over the
-finished runs, throughput, compile time, devices, precision, plant, peak RSS),
-``OUT/config.toml`` (the resolved configuration, which ``auvjax animate --from OUT``
-reads) and ``OUT/figures/`` (spaghetti plot, start positions by status, metric CDFs).
+from __future__ import annotations
 
-The ``[plant]`` section applies to every run: its effects (current, thrust limits,
-lag, lateral thruster, failure) and its ``error_*`` model error on top of the vehicle
-each run samples from ``[montecarlo]`` (:func:`auvjax.plant_of_run`).
+import argparse
+import sys
 
+from ..jobs import montecarlo_job
+from . import add_config_args, add_cpu_devices_arg, apply_cpu_devices, config_from_args
+
+__all__ = ["register"]
+
+_DEVICES_HELP = """\
 Devices on CPU: one XLA CPU device does not keep both cores of a small machine busy;
 splitting the host into one device per core and sharding the batch over them is
 faster (see benchmarks/README.md). This command therefore asks JAX for
@@ -23,21 +24,12 @@ Python, call it yourself before the first JAX computation (or set
 present it wins.
 """
 
-from __future__ import annotations
-
-import argparse
-
-from ..jobs import montecarlo_job
-from . import add_config_args, add_cpu_devices_arg, apply_cpu_devices, config_from_args
-
-__all__ = ["register"]
-
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "montecarlo",
         help="batch of runs over sampled initial conditions and plant uncertainty",
-        description=__doc__,
+        description=sys.modules[montecarlo_job.__module__].__doc__ + "\n" + _DEVICES_HELP,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_config_args(p)

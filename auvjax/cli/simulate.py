@@ -1,22 +1,6 @@
-"""``auvjax simulate``: the parser of the ``simulate`` job (:func:`auvjax.jobs.simulate_job`),
-which runs one scenario and writes its trajectory, summary and figures.
-
-Outputs in ``--out DIR`` (default ``out/simulate``):
-
-``trajectory.npz``
-    every :class:`auvjax.Trajectory` field under its name (NumPy arrays, the run's
-    precision; samples every ``sim.save_every`` steps; after a divergence the samples
-    repeat the frozen last valid state, see ``t_end`` in the summary).
-``summary.json``
-    :func:`auvjax.summarize` of the run, plus ``wall_time_s`` and ``compile_time_s``.
-``figures/*.png``
-    the counterparts of the paper's Figs. 3-10 (:mod:`auvjax.plots`).
-``config.toml``
-    the resolved configuration; ``auvjax simulate --config DIR/config.toml`` reruns it.
-
-Exit status: 0 for a run that reached the horizon, 1 for a diverged run (outputs are
-still written), 2 for bad input (one line on stderr, nothing run).
-"""
+"""``auvjax simulate``: the parser of the ``simulate`` job; the outputs and the exit
+status are described by :func:`auvjax.jobs.simulate_job` (2 for bad input: one line on
+stderr, nothing run)."""
 
 from __future__ import annotations
 
