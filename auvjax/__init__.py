@@ -79,6 +79,7 @@ from .batch import summarize as summarize_batch
 from .config import SCHEMA as SCHEMA
 from .config import Config as Config
 from .config import applicable_sections as applicable_sections
+from .config import controller_from_config as controller_from_config
 from .config import describe_schema as describe_schema
 from .config import load_config as load_config
 from .config import plant_errors as plant_errors

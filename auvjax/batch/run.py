@@ -55,8 +55,9 @@ class BatchResult(NamedTuple):
             last valid step (finite, but not comparable: :func:`summarize` skips them).
         status: ``(n,)`` int codes into :data:`MC_STATUS`.
         final: the last valid :class:`auvjax.State` of each run.
-        info: ``dict`` with ``n_steps, dt, horizon, precision, devices, chunk,
-            n_chunks, compile_s, run_s, converge_tol, max_error``.
+        info: ``dict`` with ``n_steps, dt, horizon, precision, plant, devices,
+            device_kind, chunk, n_chunks, compile_s, run_s, converge_tol, max_error, mode,
+            controller``.
     """
 
     metrics: dict
@@ -255,7 +256,8 @@ def run_batch(scenario: Scenario, options: SimOptions, initial: State,
                 plant=_plant_kind(plant),
                 devices=ndev, device_kind=str(devs[0].platform), chunk=chunk,
                 n_chunks=n_chunks, compile_s=compile_s, run_s=run_s,
-                converge_tol=float(converge_tol), max_error=opts.max_error, mode=opts.mode)
+                converge_tol=float(converge_tol), max_error=opts.max_error, mode=opts.mode,
+                controller=repr(controller))
     return BatchResult(metrics, status, final, info)
 
 

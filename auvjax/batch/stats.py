@@ -72,6 +72,7 @@ def summarize(batch: BatchResult) -> dict:
         "dt": info["dt"],
         "horizon": info["horizon"],
         "mode": info["mode"],
+        "controller": info.get("controller"),
         "plant": info.get("plant", "exact"),
         "converge_tol": info["converge_tol"],
         "max_error": info["max_error"],

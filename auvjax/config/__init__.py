@@ -1,6 +1,7 @@
 """Configuration: the schema, TOML input/output, and the build of a run's pytrees."""
 
 from .build import build_path as build_path
+from .build import controller_from_config as controller_from_config
 from .build import plant_errors as plant_errors
 from .build import plant_from_config as plant_from_config
 from .io import Config as Config

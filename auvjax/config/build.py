@@ -1,5 +1,5 @@
-"""From validated config sections to the pytrees of a run: the scenario and options,
-and the plant of the ``[plant]`` section."""
+"""From validated config sections to what a run needs: the scenario and options, the
+controller, and the plant of the ``[plant]`` section."""
 
 from __future__ import annotations
 
@@ -14,17 +14,25 @@ from .._scenario import Scenario
 from .._state import State
 from .._transition import Transition
 from .._vehicle import TABLE1, VehicleParams
+from ..controllers.paper import PaperController
 from ..controllers.paper_laws import Gains, Reference
 from ..plants.realistic import Current, LateralThruster, RealisticPlant, perturb_vehicle
 from .schema import SCHEMA
 
-__all__ = ["build_path", "build_scenario", "plant_from_config", "plant_errors"]
+__all__ = ["build_path", "build_scenario", "controller_from_config", "plant_from_config",
+           "plant_errors"]
 
 INF = math.inf
 
 
 def _plant_error(name, msg):
     return ConfigError(f"plant.{name} {msg}")
+
+
+def controller_from_config(cfg) -> PaperController:
+    """The controller of a :class:`auvjax.Config`: the paper's, in ``[sim] mode`` with
+    ``[sim] derivatives`` (the one controller a config can name today)."""
+    return PaperController.from_options(cfg.sim)
 
 
 def plant_errors(cfg) -> dict:

@@ -32,7 +32,7 @@ from .._state import State
 from .._vehicle import VehicleParams
 from ..animate import DEFAULT_FPS, DEFAULT_MAX_FRAMES, animate_runs, load_trajectory
 from ..batch import batch_trajectories
-from ..config import load_config, plant_from_config
+from ..config import controller_from_config, load_config, plant_from_config
 from ._common import save_every_for
 
 __all__ = ["animate_job"]
@@ -78,7 +78,8 @@ def _from_montecarlo(spec, d: _FsPath, runs: int):
     # runs.npz holds each run's plant Table 1 (model error included); the other [plant]
     # effects come from the config
     traj, _ = batch_trajectories(cfg.scenario, opts, initial, vehicle, save_every=se,
-                                 plant=plant_from_config(cfg))
+                                 plant=plant_from_config(cfg),
+                                 controller=controller_from_config(cfg))
     labels = [f"run {i} {s}".rstrip() for i, s in enumerate(status)]
     jax.block_until_ready(traj)
     return [traj], cfg, labels
@@ -111,7 +112,8 @@ def animate_job(out, *, source=None, scenario=None, configs=(), overrides=(), ru
         opts = cfg.sim
         if opts.save_every is None:
             opts = dataclasses.replace(opts, save_every=save_every_for(opts.n_steps, 600))
-        sol = simulate(cfg.scenario, opts, plant=plant_from_config(cfg))
+        sol = simulate(cfg.scenario, opts, plant=plant_from_config(cfg),
+                       controller=controller_from_config(cfg))
         trajs = [sol.trajectory]
     info = animate_runs(trajs, cfg.scenario, out, fps=fps, every=every,
                         max_frames=max_frames, labels=labels)

@@ -28,7 +28,7 @@ import numpy as np
 from .._status import MC_STATUS, NOT_CONVERGED
 from .._vehicle import TABLE1
 from ..batch import batch_trajectories, check_montecarlo, run_batch, sample_runs, summarize
-from ..config import plant_errors, plant_from_config, to_toml
+from ..config import controller_from_config, plant_errors, plant_from_config, to_toml
 from ..plants import perturb_vehicle
 from ..plots_mc import plot_metric_cdfs, plot_spaghetti, plot_starts
 from ._common import save_every_for
@@ -69,6 +69,8 @@ def montecarlo_job(cfg, outdir, *, n=None, seed=None, chunk=None, precision="flo
     # [plant]: every run gets its effects; its error_* act on top of the run's vehicle
     template, errors = plant_from_config(cfg), plant_errors(cfg)
     plant_vehicle = vehicle if perturbed else None
+    if controller is None:
+        controller = controller_from_config(cfg)
     plant_kw = dict(plant=template, plant_errors=errors if perturbed else None,
                     controller=controller)
     batch = run_batch(sc, opts, initial, plant_vehicle, chunk=mc["chunk"],

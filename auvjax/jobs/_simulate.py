@@ -31,7 +31,7 @@ import jax.monitoring
 import numpy as np
 
 from .._simulate import simulate
-from ..config import plant_from_config, to_toml
+from ..config import controller_from_config, plant_from_config, to_toml
 from ..plots import write_paper_figures
 from ..reports import summarize
 
@@ -104,7 +104,8 @@ def simulate_job(cfg, outdir, figures: bool = True, echo=print) -> int:
         warnings.simplefilter("always")
         t0 = time.perf_counter()
         with _CompileTimer() as ct:
-            sol = simulate(cfg.scenario, cfg.sim, plant=plant)
+            sol = simulate(cfg.scenario, cfg.sim, plant=plant,
+                           controller=controller_from_config(cfg))
             sol = jax.block_until_ready(sol)
         wall = time.perf_counter() - t0
     for w in caught:
