@@ -19,9 +19,10 @@ def _rows(d: str, tree: str) -> dict:
     rows: dict = {}
     for f in sorted(glob.glob(os.path.join(d, f"core_{tree}_*.json"))):
         res = json.load(open(f))
-        for k, r in res.get("forward", {}).items():
-            rows.setdefault(f"single run 150 s, {k}", []).extend(r["runs_s"])
-            rows.setdefault(f"compile, {k}", []).append(r["compile_s"])
+        for part, label in (("forward", "single run 150 s"), ("gradient", "gradient 150 s")):
+            for k, r in res.get(part, {}).items():
+                rows.setdefault(f"{label}, {k}", []).extend(r["runs_s"])
+                rows.setdefault(f"compile, {label}, {k}", []).append(r["compile_s"])
     for f in sorted(glob.glob(os.path.join(d, f"mc_{tree}_*.json"))):
         res = json.load(open(f))
         for k, r in res.get("batch", {}).items():
