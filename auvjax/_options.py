@@ -13,7 +13,8 @@ import numpy as np
 
 from ._transition import MODES
 
-__all__ = ["SimOptions", "DERIVATIVES", "PRECISIONS", "check_options", "run_dtype", "cast"]
+__all__ = ["SimOptions", "DERIVATIVES", "PRECISIONS", "check_options", "check_paper_choices",
+           "run_dtype", "cast"]
 
 #: How the paper controller obtains the rates of (12): ``analytic`` (the hand-derived
 #: chain rule, fast) or ``autodiff`` (``jax.linearize`` of the law, the definition).
@@ -76,12 +77,7 @@ def check_options(opts: SimOptions) -> int:
         raise ValueError(f"sim.dt must be <= sim.horizon = {opts.horizon!r}, got {opts.dt!r}")
     if opts.max_error <= 0:
         raise ValueError(f"sim.max_error must be > 0, got {opts.max_error!r}")
-    if opts.mode not in MODES:
-        raise ValueError(f"sim.mode must be one of {', '.join(MODES)}; got {opts.mode!r}")
-    if opts.derivatives not in DERIVATIVES:
-        raise ValueError(
-            f"sim.derivatives must be one of {', '.join(DERIVATIVES)}; got {opts.derivatives!r}"
-        )
+    check_paper_choices(opts.mode, opts.derivatives)
     if opts.precision not in (None,) + PRECISIONS:
         raise ValueError(f"sim.precision must be 'float32' or 'float64', got {opts.precision!r}")
     if opts.precision == "float64" and not jax.config.jax_enable_x64:
@@ -104,6 +100,17 @@ def check_options(opts: SimOptions) -> int:
                 f"horizon/dt = {n}"
             )
     return n
+
+
+def check_paper_choices(mode: str, derivatives: str) -> None:
+    """The paper controller's static choices (``sim.mode``, ``sim.derivatives``): a
+    ``ValueError`` naming the key for a value outside :data:`auvjax.MODES` or
+    :data:`DERIVATIVES`."""
+    if mode not in MODES:
+        raise ValueError(f"sim.mode must be one of {', '.join(MODES)}; got {mode!r}")
+    if derivatives not in DERIVATIVES:
+        raise ValueError(
+            f"sim.derivatives must be one of {', '.join(DERIVATIVES)}; got {derivatives!r}")
 
 
 def run_dtype(precision: Optional[str]):

@@ -23,7 +23,7 @@ from ._state import State
 from ._status import RK4_STABILITY, STATUS
 from .controllers.base import Controller, ControllerOutput
 from .controllers.paper import PaperController
-from .plants.base import Plant
+from .plants.base import Plant, check_is_plant
 from .plants.nominal import NominalPlant
 
 __all__ = [
@@ -43,8 +43,8 @@ class Metrics(NamedTuple):
     of the squared commanded force/torque; ``max_abs_*``: peaks; ``max_dV2``: largest
     increase of V2 between consecutive steps (<= 0 for a run where V2 never rises);
     ``V2_0``: V2 at t = 0 (``V2`` is the controller's Lyapunov function
-    :attr:`auvjax.ControllerOutput.V`, (13) for the paper's law); ``max_dtau_v``: largest ``|tau_v(t+dt) - tau_v(t)| / dt``
-    [N/s]; ``t_settle``: time after which ``|y_e| < 0.1 m`` for the rest of the run.
+    :attr:`auvjax.ControllerOutput.V`, (13) for the paper's law); ``max_dtau_v``:
+    largest ``|tau_v(t+dt) - tau_v(t)| / dt`` [N/s]; ``t_settle``: time after which ``|y_e| < 0.1 m`` for the rest of the run.
     A diverged run stops accumulating at its divergence.
     """
 
@@ -342,8 +342,8 @@ def simulate(scenario: Scenario, options: SimOptions = SimOptions(), plant=None,
         check_controller(controller, options)
     if plant is None:
         plant = NominalPlant(scenario.vehicle)
-    elif not isinstance(plant, Plant):
-        raise ValueError(f"plant: expected an auvjax.Plant, got {type(plant).__name__}")
+    else:
+        check_is_plant(plant)
     controller.check(scenario, controller.default_params(scenario) if params is None else params,
                      options)
     sc, plant, params = cast(scenario, dtype), cast(plant, dtype), cast(params, dtype)

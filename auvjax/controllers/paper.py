@@ -18,10 +18,9 @@ import jax.numpy as jnp
 
 from .._checks import concrete
 from .._guidance import frenet_errors
-from .._options import DERIVATIVES
+from .._options import check_paper_choices
 from .._path import path_point
 from .._status import RK4_STABILITY
-from .._transition import MODES
 from .base import Controller, ControllerOutput
 from .paper_laws import control
 
@@ -85,11 +84,7 @@ class PaperController(Controller):
     derivatives: str = "analytic"
 
     def __post_init__(self):
-        if self.mode not in MODES:
-            raise ValueError(f"sim.mode must be one of {', '.join(MODES)}; got {self.mode!r}")
-        if self.derivatives not in DERIVATIVES:
-            raise ValueError(f"sim.derivatives must be one of {', '.join(DERIVATIVES)}; "
-                             f"got {self.derivatives!r}")
+        check_paper_choices(self.mode, self.derivatives)
 
     @classmethod
     def from_options(cls, options) -> "PaperController":

@@ -27,7 +27,7 @@ import jax.numpy as jnp
 from .._guidance import (FrenetErrors, error_dynamics, frenet_errors_from_directions,
                          look_ahead, los_angle)
 from .._numerics import sin_difference_quotient
-from .._options import DERIVATIVES
+from .._options import check_paper_choices
 from .._path import curvature_derivatives, path_point
 from .._state import State
 from .._transition import Transition, blend_factor
@@ -349,11 +349,9 @@ def yaw_rates(q: State, cp: ControllerParams, path, mode: str = "transition",
     ``psi_los_dot``, ``s_ddot``, and ``r_d_dot_0``, ``a`` with
     ``r_d_dot = r_d_dot_0 + a r_dot`` (notes A7). ``derivatives`` as in :func:`control`.
     """
-    if derivatives == "analytic":
-        return _rates_analytic(q, cp, path, mode, under)
-    if derivatives == "autodiff":
-        return _rates_autodiff(q, cp, path, mode, under)
-    raise ValueError(f"sim.derivatives must be one of {', '.join(DERIVATIVES)}; got {derivatives!r}")
+    check_paper_choices(mode, derivatives)
+    rates = _rates_analytic if derivatives == "analytic" else _rates_autodiff
+    return rates(q, cp, path, mode, under)
 
 
 def control(q: State, cp: ControllerParams, path, mode: str = "transition",

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import abc
 
-__all__ = ["Plant"]
+__all__ = ["Plant", "check_is_plant"]
 
 
 class Plant(abc.ABC):
@@ -42,3 +42,9 @@ class Plant(abc.ABC):
 
     def check(self, dt=None) -> None:
         """Validate concrete parameters before tracing (default: nothing to check)."""
+
+
+def check_is_plant(plant) -> None:
+    """``ValueError`` naming ``plant`` unless it is an :class:`auvjax.Plant`."""
+    if not isinstance(plant, Plant):
+        raise ValueError(f"plant: expected an auvjax.Plant, got {type(plant).__name__}")

@@ -4,7 +4,7 @@ tuner, and the one check of its arguments."""
 from __future__ import annotations
 
 from .._options import cast
-from .base import Plant
+from .base import check_is_plant
 from .nominal import NominalPlant
 from .realistic import RealisticPlant, perturb_vehicle
 
@@ -46,8 +46,7 @@ def plant_context(plant, plant_errors, per_run_vehicles: bool, dt, dtype):
             raise ValueError("plant_errors: given without a plant template (pass plant=, "
                              "e.g. auvjax.plant_from_config(cfg))")
         return None, None
-    if not isinstance(plant, Plant):
-        raise ValueError(f"plant: expected an auvjax.Plant, got {type(plant).__name__}")
+    check_is_plant(plant)
     if per_run_vehicles and not isinstance(plant, RealisticPlant):
         raise ValueError(f"plant: expected an auvjax.RealisticPlant template (its vehicle is "
                          f"replaced by each run's plant_vehicle), got {type(plant).__name__}")
