@@ -1,0 +1,76 @@
+"""Ctrl-C and SIGTERM: one way to stop a long job cleanly.
+
+A batch scheduler, ``timeout`` or ``kill`` send SIGTERM; a terminal sends SIGINT
+(Ctrl-C). Inside :func:`sigterm_as_interrupt` (the command line runs every command in
+it) SIGTERM raises :class:`Interrupted`, a ``KeyboardInterrupt``, where the program is,
+so the code that checkpoints on Ctrl-C (``except KeyboardInterrupt``) checkpoints on
+SIGTERM too. A second SIGTERM while that runs is ignored; SIGKILL cannot be caught,
+and loses what was not yet checkpointed.
+
+Exit statuses of ``auvjax``: 0 done, 1 a ``simulate`` run diverged, 2 bad input,
+:data:`EXIT_INTERRUPTED` (130 = 128 + SIGINT) after Ctrl-C and
+:data:`EXIT_TERMINATED` (143 = 128 + SIGTERM) after SIGTERM, the shell's conventions.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+import threading
+
+__all__ = ["EXIT_INTERRUPTED", "EXIT_TERMINATED", "Interrupted", "sigterm_as_interrupt",
+           "interrupt_status", "interrupt_message", "note_saved"]
+
+#: Exit status after Ctrl-C (SIGINT): 128 + 2.
+EXIT_INTERRUPTED = 128 + int(signal.SIGINT)
+#: Exit status after SIGTERM: 128 + 15.
+EXIT_TERMINATED = 128 + int(signal.SIGTERM)
+
+
+class Interrupted(KeyboardInterrupt):
+    """A stop requested by a signal (``signum``), raised like Ctrl-C's
+    ``KeyboardInterrupt``."""
+
+    def __init__(self, signum: int = signal.SIGINT):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = int(signum)
+
+
+def _raise(signum, _frame):
+    signal.signal(signum, signal.SIG_IGN)  # a second one while checkpointing is ignored
+    raise Interrupted(signum)
+
+
+@contextlib.contextmanager
+def sigterm_as_interrupt():
+    """While active, SIGTERM raises :class:`Interrupted` (main thread only; elsewhere
+    a no-op). The previous handler is restored on exit."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGTERM, _raise)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def note_saved(exc: BaseException, text: str) -> None:
+    """Attach what was saved (e.g. ``"checkpoint in DIR (continue with --resume)"``)
+    to an interrupt, for :func:`interrupt_message`."""
+    exc.auvjax_saved = text
+
+
+def interrupt_status(exc: KeyboardInterrupt) -> int:
+    """:data:`EXIT_TERMINATED` for SIGTERM, else :data:`EXIT_INTERRUPTED`."""
+    return 128 + getattr(exc, "signum", int(signal.SIGINT))
+
+
+def interrupt_message(exc: KeyboardInterrupt) -> str:
+    """The one line printed on an interrupt: the signal and what was saved."""
+    signum = getattr(exc, "signum", int(signal.SIGINT))
+    what = "terminated (SIGTERM)" if signum == signal.SIGTERM else "interrupted"
+    if signum not in (signal.SIGTERM, signal.SIGINT):
+        what = f"stopped by {signal.Signals(signum).name}"
+    saved = getattr(exc, "auvjax_saved", None)
+    return f"auvjax: {what}" + (f"; {saved}" if saved else "")
