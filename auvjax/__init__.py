@@ -70,7 +70,11 @@ from .batch import DEFAULT_MAX_CHUNK as DEFAULT_MAX_CHUNK
 from .batch import BatchResult as BatchResult
 from .batch import batch_trajectories as batch_trajectories
 from .batch import check_montecarlo as check_montecarlo
+from .batch import batch_devices as batch_devices
 from .batch import default_cpu_devices as default_cpu_devices
+from .batch import fetch_batch as fetch_batch
+from .batch import init_distributed as init_distributed
+from .batch import is_writer as is_writer
 from .batch import run_batch as run_batch
 from .batch import sample_runs as sample_runs
 from .batch import set_cpu_devices as set_cpu_devices

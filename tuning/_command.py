@@ -34,7 +34,7 @@ import time
 import jax
 import numpy as np
 
-from auvjax import path_point, plant_from_config, simulate, to_toml
+from auvjax import is_writer, path_point, plant_from_config, simulate, to_toml
 
 from ._cost import CostModel
 from ._optimize import settings_from_config, tune
@@ -175,7 +175,11 @@ def jax_tree_floats(sc):
 
 
 def write_outputs(out_dir, cfg, result, converge_tol=0.1, figures=True) -> dict:
-    """Write gains.toml, gains.json, history.csv, report.json and figures/."""
+    """Write gains.toml, gains.json, history.csv, report.json and figures/ (in process
+    0; every process computes the report, whose batches span all of them)."""
+    report = build_report(cfg, result, converge_tol)
+    if not is_writer():
+        return report
     os.makedirs(out_dir, exist_ok=True)
     secs = sections_of(result.best_values, cfg.scenario)
     with open(os.path.join(out_dir, "gains.toml"), "w") as fh:
@@ -193,7 +197,6 @@ def write_outputs(out_dir, cfg, result, converge_tol=0.1, figures=True) -> dict:
         for r in result.history:
             w.writerow(["" if isinstance(r[c], float) and math.isnan(r[c]) else r[c]
                         for c in cols])
-    report = build_report(cfg, result, converge_tol)
     report.update(settings=result.settings.as_dict(), best_step=result.best_step,
                   steps=result.step, wall_s=result.history[-1]["wall"] if result.history
                   else 0.0, values={"paper": {n: float(v) for n, v in zip(

@@ -43,8 +43,9 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import PartitionSpec as P
 
-from auvjax import (SCHEMA, STATUS, SimOptions, cast, check_controller, default_controller,
-                    plant_context, plant_of_run, run_dtype, shard_runs, simulate)
+from auvjax import (SCHEMA, STATUS, SimOptions, batch_devices, cast, check_controller,
+                    default_controller, fetch_batch, plant_context, plant_of_run, run_dtype,
+                    shard_runs, simulate)
 
 from ._sampling import Batch
 
@@ -251,9 +252,8 @@ class CostModel:
 
     def _programs(self, batch: Batch):
         n = jax.tree.leaves(batch.initial)[0].shape[0]
-        k = max(d for d in range(1, len(self.devices) + 1) if n % d == 0)
         return _programs(self.space, self.options, self.controller, self.gradient,
-                         self.devices[:k])
+                         tuple(batch_devices(n, self.devices)))
 
     def value(self, theta, batch: Batch) -> CostAux:
         """:class:`CostAux` of θ on ``batch`` (forward only)."""
@@ -277,7 +277,7 @@ class CostModel:
         λ) and the ISEs, the ``diverged`` fraction, the ``converged`` fraction (reached
         the horizon with final ``|x_e|, |y_e| < converge_tol`` [m]) and counts by status.
         """
-        t = jax.tree.map(np.asarray, self.run_terms(theta, batch))
+        t = jax.tree.map(np.asarray, fetch_batch(self.run_terms(theta, batch)))
         aux = _summary(jax.tree.map(jnp.asarray, t), self.weights, jnp.int32(0))
         out = {k: float(v) for k, v in aux._asdict().items() if k != "bad_grad"}
         conv = t.ok & (np.abs(t.final_x_e) < converge_tol) & (np.abs(t.final_y_e) < converge_tol)

@@ -32,7 +32,8 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from auvjax import ConfigError, SimOptions, check_options, plant_errors, plant_from_config
+from auvjax import (ConfigError, SimOptions, check_options, is_writer, plant_errors,
+                    plant_from_config)
 
 from ._cost import GRADIENTS, CostModel, CostWeights
 from ._params import ParamSpace, parse_tune
@@ -283,7 +284,7 @@ def tune(cfg, settings: TuneSettings, out_dir: Optional[str] = None, resume: boo
         best_J = baseline["J"]
 
     def save():
-        if ckpt is None:
+        if ckpt is None or not is_writer():  # several processes: process 0 writes
             return
         meta = dict(step=step, history=[{k: (None if isinstance(v, float) and math.isnan(v)
                                              else v) for k, v in h.items()} for h in history],

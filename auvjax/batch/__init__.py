@@ -1,7 +1,11 @@
 """Batches of independent runs (Monte Carlo): sampling, devices, running, statistics."""
 
 from .devices import DEFAULT_MAX_CHUNK as DEFAULT_MAX_CHUNK
+from .devices import batch_devices as batch_devices
 from .devices import default_cpu_devices as default_cpu_devices
+from .devices import fetch_batch as fetch_batch
+from .devices import init_distributed as init_distributed
+from .devices import is_writer as is_writer
 from .devices import set_cpu_devices as set_cpu_devices
 from .devices import shard_runs as shard_runs
 from .run import BatchResult as BatchResult

@@ -6,24 +6,31 @@ The batch axis is split over a one-axis device mesh ``('batch',)`` with
 communication at all. On a CPU-only machine, split the host into one XLA device per
 core before JAX starts (:func:`set_cpu_devices`, or
 ``XLA_FLAGS=--xla_force_host_platform_device_count=k``): one CPU device leaves cores
-idle. After ``jax.distributed.initialize()`` on every host the mesh spans all devices
-of all hosts (each process samples the same inputs from the same seed, feeds its own
-shards and gathers the per-run results).
+idle.
+
+Several processes (hosts): after :func:`init_distributed` (``jax.distributed``) in
+every process, ``jax.devices()`` and so the mesh span the devices of all processes.
+Each process samples the same inputs from the same seed, feeds the shards of its own
+devices (:func:`put_batch`; replicated inputs may stay host values, which ``jit``
+takes as replicated) and gathers the per-run results (:func:`fetch_batch`), so every
+process ends with the whole result; process 0 writes the outputs (:func:`is_writer`).
+See docs/cluster.md.
 """
 
 from __future__ import annotations
 
 import os
 import warnings
+from typing import Optional
 
 import jax
 import numpy as np
-from jax._src import xla_bridge
 from jax.experimental import multihost_utils
 from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
 
-__all__ = ["DEFAULT_MAX_CHUNK", "resolve_devices", "auto_chunk", "shard_runs",
-           "put_batch", "fetch_batch", "default_cpu_devices", "set_cpu_devices"]
+__all__ = ["DEFAULT_MAX_CHUNK", "resolve_devices", "batch_devices", "auto_chunk",
+           "shard_runs", "put_batch", "fetch_batch", "default_cpu_devices",
+           "set_cpu_devices", "init_distributed", "is_writer"]
 
 #: Largest chunk chosen automatically (runs per compiled batch). Measured on a 2-core
 #: CPU: 512-1024 runs per call were as fast as or faster than 4096 (cache), and
@@ -46,6 +53,20 @@ def resolve_devices(devices) -> list:
     if not devices:
         raise ValueError("devices must not be empty")
     return devices
+
+
+def batch_devices(n: int, devices) -> list:
+    """The devices a batch of ``n`` runs is split over without padding: the largest
+    leading subset of ``devices`` whose size divides ``n``. With several processes a
+    program must span every process, so it is all of ``devices`` if their number
+    divides ``n``, else this process's first local device (each process then computes
+    the whole batch itself, with the same result)."""
+    devices = list(devices)
+    if n % len(devices) == 0:
+        return devices
+    if jax.process_count() > 1:
+        return [jax.local_devices()[0]]
+    return devices[:max(d for d in range(1, len(devices) + 1) if n % d == 0)]
 
 
 def auto_chunk(n: int, ndev: int, max_chunk: int = DEFAULT_MAX_CHUNK) -> int:
@@ -82,10 +103,17 @@ def put_batch(a, mesh):
 
 
 def fetch_batch(tree):
-    """The per-run outputs ``tree`` as host arrays (gathered from every process)."""
+    """The per-run outputs ``tree`` as host arrays (a global array spanning several
+    processes is gathered from all of them; a process-local one is just copied)."""
     if jax.process_count() == 1:
         return jax.device_get(tree)
-    return multihost_utils.process_allgather(tree, tiled=True)
+
+    def get(a):
+        if isinstance(a, jax.Array) and not a.is_fully_addressable:
+            return np.asarray(multihost_utils.process_allgather(a, tiled=True))
+        return np.asarray(a)
+
+    return jax.tree.map(get, tree)
 
 
 def default_cpu_devices() -> int:
@@ -109,14 +137,41 @@ def set_cpu_devices(k: int) -> bool:
     """Ask JAX for ``k`` host CPU devices if its backends are not initialised yet.
 
     Returns True if the setting was applied. An explicit
-    ``--xla_force_host_platform_device_count`` in ``XLA_FLAGS`` is left alone.
+    ``--xla_force_host_platform_device_count`` in ``XLA_FLAGS`` is left alone. Once a
+    backend exists JAX refuses a new ``jax_num_cpu_devices`` (``RuntimeError``); the
+    devices then stay as they are, with a warning if their number differs from ``k``.
     """
     if "xla_force_host_platform_device_count" in os.environ.get("XLA_FLAGS", ""):
         return False
-    if xla_bridge.backends_are_initialized():
-        if len(jax.devices("cpu")) != k:
-            warnings.warn(f"JAX is already initialised with {len(jax.devices('cpu'))} CPU "
-                          f"device(s); --cpu-devices {k} has no effect", stacklevel=2)
+    try:
+        jax.config.update("jax_num_cpu_devices", int(k))
+    except RuntimeError:  # JAX's check: the backends are already initialised
+        n = len(jax.devices("cpu"))
+        if n != k:
+            warnings.warn(f"JAX is already initialised with {n} CPU device(s); "
+                          f"--cpu-devices {k} has no effect", stacklevel=2)
         return False
-    jax.config.update("jax_num_cpu_devices", int(k))
     return True
+
+
+def init_distributed(coordinator: Optional[str] = None, num_processes: Optional[int] = None,
+                     process_id: Optional[int] = None) -> None:
+    """Join a multi-process run: ``jax.distributed.initialize`` with these arguments.
+
+    Arguments left ``None`` are filled in by JAX from its environment
+    (``JAX_COORDINATOR_ADDRESS``, or its cluster detection: Slurm, Open MPI,
+    Kubernetes, Cloud TPU). Must be called before the first JAX computation (like
+    :func:`set_cpu_devices`), in every process. CPU devices talk through gloo
+    collectives. A second call in the same process does nothing.
+    """
+    if jax.distributed.is_initialized():
+        return
+    jax.config.update("jax_cpu_collectives_implementation", "gloo")
+    jax.distributed.initialize(coordinator_address=coordinator, num_processes=num_processes,
+                               process_id=process_id)
+
+
+def is_writer() -> bool:
+    """True in the process that writes the outputs: process 0 (the only one when
+    ``jax.distributed`` is not used)."""
+    return jax.process_index() == 0
