@@ -20,7 +20,6 @@ animated by :class:`matplotlib.animation.FuncAnimation` and written by
 from __future__ import annotations
 
 import math
-from pathlib import Path as _FsPath
 from typing import Optional, Sequence
 
 import jax
@@ -28,6 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 from ._guidance import look_ahead
 from ._path import path_point
+from ._userpaths import prepare_out_file
 from .controllers.paper import Trajectory
 from ._vehicle import hull_outline
 
@@ -151,9 +151,7 @@ def animate_runs(trajectories: Sequence, scenario, out, fps: int = DEFAULT_FPS,
     from matplotlib.figure import Figure
     from matplotlib.patches import Polygon, Rectangle
 
-    out = _FsPath(out)
-    if out.suffix.lower() != ".gif":
-        raise ValueError(f"animate: --out must name a .gif file, got {str(out)!r}")
+    out = prepare_out_file(out, suffix=".gif")
     if int(fps) < 1:
         raise ValueError(f"animate: --fps must be >= 1, got {fps}")
     runs = _split(list(trajectories))

@@ -144,7 +144,7 @@ def run_batch(scenario: Scenario, options: SimOptions, initial: State,
               plant_vehicle: Optional[VehicleParams] = None, *, plant=None,
               plant_errors: Optional[dict] = None, chunk: Optional[int] = None,
               devices=None, progress: bool = False, converge_tol: float = 0.1,
-              controller=None) -> BatchResult:
+              controller=None, store=None) -> BatchResult:
     """Run the closed loop for every initial state (and plant) of a batch.
 
     ``jax.vmap`` of :func:`auvjax.simulate` with ``save_every=None`` inside ``jit``,
@@ -173,6 +173,9 @@ def run_batch(scenario: Scenario, options: SimOptions, initial: State,
             ``options.mode``), with its default parameters for ``scenario``.
         converge_tol: a run reaching the horizon with final ``|x_e|, |y_e|`` below this
             [m] is ``converged``, else ``not_converged``.
+        store: optional :class:`auvjax.batch.ChunkStore`: each chunk's results are saved
+            there as soon as they are fetched, and chunks already there (a resumed
+            batch) are read instead of run.
 
     Returns:
         A :class:`BatchResult`.
@@ -221,29 +224,35 @@ def run_batch(scenario: Scenario, options: SimOptions, initial: State,
         idx = np.minimum(np.arange(lo, lo + chunk), n - 1)  # pad with the last run
         return [jax.tree.map(lambda a: put_batch(a[idx], mesh), t) for t in host_in]
 
+    stored = store.begin(n, chunk, n_chunks) if store is not None else set()
+    todo = [i for i in range(n_chunks) if i not in stored]
+    size = lambda i: min((i + 1) * chunk, n) - i * chunk
     t0 = time.perf_counter()
-    compiled = fn.lower(sc, plant_ctx, *chunk_args(0)).compile()
+    compiled = fn.lower(sc, plant_ctx, *chunk_args(todo[0] if todo else 0)).compile()
     compile_s = time.perf_counter() - t0
 
-    outs = []
+    outs = {i: store.load(i, compiled.out_tree) for i in sorted(stored)}
     bar = None
     if progress:
-        bar = tqdm(total=n, unit="run", desc=f"montecarlo ({ndev} dev, chunk {chunk})")
+        bar = tqdm(total=n, unit="run", desc=f"montecarlo ({ndev} dev, chunk {chunk})",
+                   initial=sum(size(i) for i in stored))
     t0 = time.perf_counter()
-    pending = compiled(sc, plant_ctx, *chunk_args(0))
-    for i in range(n_chunks):
-        nxt = compiled(sc, plant_ctx, *chunk_args(i + 1)) if i + 1 < n_chunks else None  # async
+    pending = compiled(sc, plant_ctx, *chunk_args(todo[0])) if todo else None
+    for j, i in enumerate(todo):
+        nxt = (compiled(sc, plant_ctx, *chunk_args(todo[j + 1])) if j + 1 < len(todo)
+               else None)  # async
         done = fetch_batch(pending)
-        lo, hi = i * chunk, min((i + 1) * chunk, n)
-        outs.append(jax.tree.map(lambda a: np.asarray(a)[: hi - lo], done))
+        outs[i] = jax.tree.map(lambda a: np.asarray(a)[: size(i)], done)
+        if store is not None:
+            store.save(i, outs[i])
         if bar is not None:
-            bar.update(hi - lo)
+            bar.update(size(i))
         pending = nxt
     run_s = time.perf_counter() - t0
     if bar is not None:
         bar.close()
 
-    cat = jax.tree.map(lambda *a: np.concatenate(a), *outs)
+    cat = jax.tree.map(lambda *a: np.concatenate(a), *(outs[i] for i in range(n_chunks)))
     status, t_end, m, (xe, ye, pe), final = cat
     metrics = {k: v for k, v in m._asdict().items()}
     metrics["effort"] = m.effort_u + m.effort_v + m.effort_r

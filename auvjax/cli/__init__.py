@@ -4,7 +4,12 @@ Each subcommand lives in its own module ``auvjax/cli/<name>.py`` exposing
 ``register(subparsers)``, which adds its parser and sets ``func(args) -> int``; the
 work itself is done by the public Python API.
 User mistakes (``ValueError``, including :class:`auvjax.ConfigError`) print one line
-``auvjax: error: ...`` and exit with status 2, without a traceback.
+``auvjax: error: ...`` and exit with status 2, without a traceback; the paths the user
+names (``--out``, ``--from``, ``--config``) are checked first and their ``OSError`` or
+decoding error becomes such a line naming the path (:mod:`auvjax._userpaths`), while
+an ``OSError`` anywhere else keeps its traceback. Ctrl-C exits 130 and SIGTERM 143,
+after the command has checkpointed, with one line saying what was saved
+(:mod:`auvjax.jobs._signals`).
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ import sys
 
 from ..batch.devices import default_cpu_devices, set_cpu_devices
 from ..config.io import load_config
+from ..jobs._signals import interrupt_message, interrupt_status, sigterm_as_interrupt
 
 COMMANDS = ("simulate", "montecarlo", "tune", "compare", "scenarios", "animate")
 
@@ -79,13 +85,14 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args.func(args) or 0)
+        with sigterm_as_interrupt():  # SIGTERM stops the command as Ctrl-C does
+            return int(args.func(args) or 0)
     except ValueError as exc:
         print(f"auvjax: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("auvjax: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        print(interrupt_message(exc), file=sys.stderr)
+        return interrupt_status(exc)
 
 
 if __name__ == "__main__":  # pragma: no cover

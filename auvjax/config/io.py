@@ -30,11 +30,14 @@ class Config:
         sections: every section as a plain dict of validated values (defaults filled).
         scenario: the :class:`auvjax.Scenario` it describes.
         sim: the :class:`auvjax.SimOptions` it describes.
+        given: the ``"section.key"`` names set by the scenario, the files, ``doc`` or the
+            overrides (the others hold their defaults).
     """
 
     sections: dict
     scenario: Any
     sim: Any
+    given: frozenset = frozenset()
 
     def __getitem__(self, section):
         return self.sections[section]
@@ -61,6 +64,9 @@ def _read_toml(path) -> dict:
         raise ConfigError(f"cannot read config file {str(path)!r}: {exc.strerror or exc}") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"config file {str(path)!r} is not valid TOML: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"config file {str(path)!r} is not UTF-8 text: byte "
+                          f"{exc.object[exc.start:exc.start + 1]!r} at offset {exc.start}") from None
 
 
 def _merge(target: dict, doc: dict, origin: str):
@@ -117,7 +123,8 @@ def load_config(files: Iterable = (), overrides: Iterable[str] = (), doc: dict |
             f"{', '.join(sorted(PATH_KEYS[ptype]))})"
         )
     scenario, sim = build_scenario(sections)
-    return Config(sections=sections, scenario=scenario, sim=sim)
+    given_keys = frozenset(f"{sec}.{key}" for sec, table in given.items() for key in table)
+    return Config(sections=sections, scenario=scenario, sim=sim, given=given_keys)
 
 
 def applicable_sections(sections: dict) -> dict:

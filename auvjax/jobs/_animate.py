@@ -34,6 +34,7 @@ from ..animate import DEFAULT_FPS, DEFAULT_MAX_FRAMES, animate_runs, load_trajec
 from ..batch import batch_trajectories
 from ..config import controller_from_config, load_config, plant_from_config
 from ._common import save_every_for
+from .._userpaths import check_source_dir, prepare_out_file
 
 __all__ = ["animate_job"]
 
@@ -94,12 +95,11 @@ def animate_job(out, *, source=None, scenario=None, configs=(), overrides=(), ru
     :func:`auvjax.animate.animate_runs`'s info."""
     if runs < 1:
         raise ValueError(f"--runs must be >= 1, got {runs}")
+    prepare_out_file(out, suffix=".gif")  # a bad --out: refused before the run
     spec = dict(scenario=scenario, configs=list(configs), overrides=list(overrides))
     labels = None
     if source is not None:
-        d = _FsPath(source)
-        if not d.is_dir():
-            raise ValueError(f"--from {d}: no such directory")
+        d = check_source_dir(source)
         if (d / "trajectory.npz").is_file():
             trajs, cfg, labels = _from_simulate(spec, d)
         elif (d / "runs.npz").is_file():

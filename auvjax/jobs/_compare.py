@@ -27,7 +27,6 @@ import dataclasses
 import json
 import sys
 import warnings
-from pathlib import Path as _FsPath
 
 import jax
 import numpy as np
@@ -37,6 +36,7 @@ from .._simulate import simulate
 from ..config import SCHEMA, plant_from_config, to_toml
 from ..plots import write_compare_figures
 from ..reports import COMPARE_MODES, compare_metrics, markdown_table
+from .._userpaths import prepare_out_dir
 
 __all__ = ["compare_job"]
 
@@ -54,6 +54,8 @@ def compare_job(cfg, outdir=None, figures: bool = True, modes=COMPARE_MODES, ech
 
     Returns ``{mode or name: metrics}`` (:func:`auvjax.compare_metrics`).
     """
+    if outdir is not None:
+        outdir = prepare_out_dir(outdir)  # a bad --out: refused before the runs
     if controllers is None:
         runs = {m: (dataclasses.replace(cfg.sim, mode=m), None) for m in modes}
     else:  # the options' mode configures only the default controller
@@ -83,8 +85,6 @@ def compare_job(cfg, outdir=None, figures: bool = True, modes=COMPARE_MODES, ech
             print(f"auvjax: warning: {w.message}", file=sys.stderr)
     table = markdown_table(results)
     if outdir is not None:
-        outdir = _FsPath(outdir)
-        outdir.mkdir(parents=True, exist_ok=True)
         (outdir / "compare.json").write_text(json.dumps(results, indent=2, allow_nan=False) + "\n")
         head = [f"# Controller modes compared{f' on scenario `{name}`' if name else ''}", "",
                 "Plant: " + ", ".join(_plant_lines(cfg)) + ".", "",

@@ -24,7 +24,6 @@ import json
 import sys
 import time
 import warnings
-from pathlib import Path as _FsPath
 
 import jax
 import jax.monitoring
@@ -34,6 +33,7 @@ from .._simulate import simulate
 from ..config import controller_from_config, plant_from_config, to_toml
 from ..plots import write_paper_figures
 from ..reports import summarize
+from .._userpaths import prepare_out_dir
 
 __all__ = ["simulate_job"]
 
@@ -98,8 +98,8 @@ def simulate_job(cfg, outdir, figures: bool = True, echo=print) -> int:
     """
     if cfg.sim.precision == "float64" and not jax.config.jax_enable_x64:
         jax.config.update("jax_enable_x64", True)  # main() does this already
+    outdir = prepare_out_dir(outdir)  # a bad --out: refused before the run
     plant = plant_from_config(cfg)
-    outdir = _FsPath(outdir)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         t0 = time.perf_counter()
@@ -111,7 +111,6 @@ def simulate_job(cfg, outdir, figures: bool = True, echo=print) -> int:
     for w in caught:
         print(f"auvjax: warning: {w.message}", file=sys.stderr)
 
-    outdir.mkdir(parents=True, exist_ok=True)
     summary = summarize(sol, cfg.scenario, cfg.sim)
     summary["wall_time_s"] = wall
     summary["compile_time_s"] = ct.seconds

@@ -1,0 +1,150 @@
+"""Resumable Monte Carlo: ``auvjax montecarlo --resume`` continues a batch killed by
+SIGTERM (or SIGKILL) from its completed chunks in ``OUT/chunks/`` and gives the same
+``runs.npz`` as an uninterrupted run; a resume with other settings is refused.
+
+One batch shape (chunk 4, 50-s horizon at dt = 0.05, float32) for every run here: the
+killed runs happen in subprocesses (``python -m auvjax``, as a scheduler would start
+them), the reference and the resumes in this process.
+"""
+
+import contextlib
+import io
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from auvjax.cli import main
+
+REPO = Path(__file__).resolve().parents[1]
+N, CHUNK = 40, 4
+ARGS = ["montecarlo", "--n", str(N), "--chunk", str(CHUNK), "--seed", "3",
+        "--set", "sim.horizon=50.0", "--set", "sim.dt=0.05", "--no-figures", "--no-progress",
+        "--cpu-devices", "1"]
+
+
+def _main(argv):
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = main(argv)
+    return rc, err.getvalue()
+
+
+def _arrays(d):
+    with np.load(d / "runs.npz") as z:
+        return {k: z[k] for k in z.files}
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    d = tmp_path_factory.mktemp("mc_ref")
+    rc, err = _main(ARGS + ["--out", str(d)])
+    assert rc == 0, err
+    assert not (d / "chunks").exists()  # removed once runs.npz is written
+    return _arrays(d)
+
+
+def _killed_run(out: Path, sig) -> subprocess.CompletedProcess:
+    """Start the batch in a subprocess and send ``sig`` once its first chunk is saved."""
+    env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""),
+               AUVJAX_CPU_DEVICES="1")
+    p = subprocess.Popen([sys.executable, "-m", "auvjax", *ARGS, "--out", str(out)], env=env,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    t0 = time.monotonic()
+    while not list((out / "chunks").glob("chunk-*.npz")):
+        assert p.poll() is None, p.communicate()
+        assert time.monotonic() - t0 < 300, "no chunk written"
+        time.sleep(0.05)
+    p.send_signal(sig)
+    stdout, stderr = p.communicate(timeout=120)
+    return subprocess.CompletedProcess(p.args, p.returncode, stdout, stderr)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
+def test_resume_after_a_kill_equals_uninterrupted(sig, reference, tmp_path):
+    out = tmp_path / "mc"
+    p = _killed_run(out, sig)
+    saved = sorted((out / "chunks").glob("chunk-*.npz"))
+    assert 1 <= len(saved) < N // CHUNK, (len(saved), p.stderr)  # stopped mid-batch
+    assert not (out / "runs.npz").exists()
+    if sig == signal.SIGTERM:
+        lines = p.stderr.strip().splitlines()
+        assert p.returncode == 143, p.stderr
+        assert lines == [f"auvjax: terminated (SIGTERM); {len(saved)} completed chunk(s) in "
+                         f"{out / 'chunks'} (continue with --resume)"], p.stderr
+    else:  # SIGKILL: nothing handled; what was saved is every chunk completed
+        assert p.returncode == -signal.SIGKILL
+    # a plain rerun over the unfinished batch is refused (no completed work lost)
+    rc, err = _main(ARGS + ["--out", str(out)])
+    assert rc == 2 and "--resume" in err and len(err.strip().splitlines()) == 1, err
+    # the resumed batch runs only the missing chunks and equals the uninterrupted one
+    rc, err = _main(ARGS + ["--out", str(out), "--resume"])
+    assert rc == 0, err
+    got = _arrays(out)
+    assert got.keys() == reference.keys()
+    for k, v in reference.items():
+        np.testing.assert_array_equal(got[k], v, err_msg=k)
+    assert not (out / "chunks").exists()
+
+
+@pytest.fixture(scope="module")
+def _unfinished(reference, tmp_path_factory):
+    """An unfinished batch: the manifest and the first two chunks of a run of ARGS
+    (a run whose chunk directory is kept, its later chunks deleted)."""
+    from auvjax.batch import ChunkStore
+
+    out = tmp_path_factory.mktemp("mc_unfinished") / "mc"
+    orig = ChunkStore.remove
+    ChunkStore.remove = lambda self: None  # keep the chunks of this run
+    try:
+        rc, err = _main(ARGS + ["--out", str(out)])
+    finally:
+        ChunkStore.remove = orig
+    assert rc == 0, err
+    for f in sorted((out / "chunks").glob("chunk-*.npz"))[2:]:
+        f.unlink()
+    (out / "runs.npz").unlink()
+    return out
+
+
+@pytest.fixture
+def unfinished(_unfinished, tmp_path):
+    return Path(shutil.copytree(_unfinished, tmp_path / "mc"))
+
+
+@pytest.mark.parametrize("extra, field", [
+    (["--seed", "4"], "montecarlo.seed = 3, now 4"),
+    (["--n", "44"], "montecarlo.n = 40, now 44"),
+    (["--set", "gains.k_u=0.5"], "config.gains.k_u"),
+    (["--precision", "float64"], "precision = 'float32', now 'float64'"),
+    (["--chunk", "8"], "chunk"),
+])
+def test_resume_with_other_settings_is_refused(unfinished, extra, field):
+    argv = [a for a in ARGS]
+    for flag in extra[::2]:  # replace a flag of ARGS rather than repeat it
+        if flag in argv:
+            i = argv.index(flag)
+            del argv[i:i + 2]
+    rc, err = _main(argv + extra + ["--out", str(unfinished), "--resume"])
+    lines = err.strip().splitlines()
+    assert rc == 2 and len(lines) == 1 and lines[0].startswith("auvjax: error: --resume:"), err
+    assert field in lines[0], lines[0]
+    assert len(list((unfinished / "chunks").glob("chunk-*.npz"))) == 2  # untouched
+
+
+def test_resume_of_an_unfinished_batch_fills_it_in(unfinished, reference):
+    rc, err = _main(ARGS + ["--out", str(unfinished), "--resume"])
+    assert rc == 0, err
+    for k, v in reference.items():
+        np.testing.assert_array_equal(_arrays(unfinished)[k], v, err_msg=k)
+
+
+def test_resume_without_a_batch_is_refused(tmp_path):
+    rc, err = _main(ARGS + ["--out", str(tmp_path / "none"), "--resume"])
+    assert rc == 2 and "no unfinished batch" in err and len(err.strip().splitlines()) == 1
