@@ -7,6 +7,9 @@ import argparse
 import sys
 
 from ..jobs import montecarlo_job
+from .._userpaths import prepare_out_dir
+from ..jobs._signals import note_saved
+from ._distributed import add_distributed_args, apply_distributed
 from . import add_config_args, add_cpu_devices_arg, apply_cpu_devices, config_from_args
 
 __all__ = ["register"]
@@ -37,19 +40,33 @@ def register(subparsers) -> None:
     p.add_argument("--seed", type=int, default=None, help="random seed (montecarlo.seed)")
     p.add_argument("--chunk", type=int, default=None,
                    help="runs per compiled batch (montecarlo.chunk; default auto)")
-    p.add_argument("--precision", choices=("float32", "float64"), default="float32",
-                   help="floating-point precision (default float32; overrides sim.precision)")
+    p.add_argument("--precision", choices=("float32", "float64"), default=None,
+                   help="floating-point precision (default: sim.precision if the "
+                   "configuration sets it, else float32; both given and different: refused)")
     add_cpu_devices_arg(p, "the runs")
+    add_distributed_args(p)
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
     p.add_argument("--no-figures", action="store_true", help="skip DIR/figures/")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--resume", action="store_true",
+                   help="continue a killed batch from DIR/chunks/ (same settings; the "
+                   "result equals an uninterrupted run)")
     p.set_defaults(func=_main)
 
 
 def _main(args) -> int:
     apply_cpu_devices(args)  # before JAX starts
+    apply_distributed(args)  # jax.distributed, if asked (cli/_distributed.py)
+    out = prepare_out_dir(args.out)  # a bad --out: one line, before any work
     cfg = config_from_args(args)
-    montecarlo_job(cfg, args.out, n=args.n, seed=args.seed, chunk=args.chunk,
-                   precision=args.precision, figures=not args.no_figures,
-                   progress=not args.no_progress)
+    try:
+        montecarlo_job(cfg, out, n=args.n, seed=args.seed, chunk=args.chunk,
+                       precision=args.precision, figures=not args.no_figures,
+                       progress=not args.no_progress, resume=args.resume)
+    except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM: the completed chunks stay
+        k = len(list((out / "chunks").glob("chunk-*.npz")))
+        if k:
+            note_saved(exc, f"{k} completed chunk(s) in {out / 'chunks'} (continue with "
+                       "--resume)")
+        raise
     return 0

@@ -6,6 +6,11 @@ never imports it.
 
 from __future__ import annotations
 
+import os
+
+from .._userpaths import prepare_out_dir
+from ..jobs._signals import note_saved
+from ._distributed import add_distributed_args, apply_distributed
 from . import add_config_args, add_cpu_devices_arg, apply_cpu_devices, config_from_args
 
 __all__ = ["register"]
@@ -32,12 +37,21 @@ def register(subparsers) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-figures", action="store_true", help="do not write figures/")
     add_cpu_devices_arg(p, "each batch")
+    add_distributed_args(p)
 
     def func(args):
         apply_cpu_devices(args)  # before JAX starts: a batch is split over the devices
+        apply_distributed(args)  # jax.distributed, if asked (cli/_distributed.py)
+        prepare_out_dir(args.out)  # a bad --out: one line, before any work
         cfg = config_from_args(args)
         from tuning import run_command  # the optional tuning package, loaded on use
 
-        return run_command(cfg, args)
+        try:
+            return run_command(cfg, args)
+        except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM: tune() checkpointed
+            ckpt = os.path.join(args.out, "checkpoint")
+            if os.path.isfile(os.path.join(ckpt, "state.npz")):
+                note_saved(exc, f"checkpoint in {ckpt} (continue with --resume)")
+            raise
 
     p.set_defaults(func=func)

@@ -20,18 +20,20 @@ import dataclasses
 import json
 import resource
 import time
-from pathlib import Path
 
 import jax
 import numpy as np
 
 from .._status import MC_STATUS, NOT_CONVERGED
 from .._vehicle import TABLE1
-from ..batch import batch_trajectories, check_montecarlo, run_batch, sample_runs, summarize
+from .._errors import ConfigError
+from ..batch import (ChunkStore, batch_trajectories, check_montecarlo, is_writer, run_batch,
+                     sample_runs, summarize)
 from ..config import controller_from_config, plant_errors, plant_from_config, to_toml
 from ..plants import perturb_vehicle
 from ..plots_mc import plot_metric_cdfs, plot_spaghetti, plot_starts
 from ._common import save_every_for
+from .._userpaths import prepare_out_dir
 
 __all__ = ["montecarlo_job"]
 
@@ -40,27 +42,54 @@ def _peak_rss_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KiB on Linux
 
 
-def montecarlo_job(cfg, outdir, *, n=None, seed=None, chunk=None, precision="float32",
+def batch_precision(cfg, precision=None) -> str:
+    """The batch's precision: ``precision`` (``--precision``) or the configuration's
+    ``sim.precision`` when it sets one, else float32. Both given and different: refused
+    (:class:`auvjax.ConfigError`), rather than one silently winning."""
+    from_cfg = "sim.precision" in getattr(cfg, "given", ())
+    if precision is None:
+        return cfg.sim.precision if from_cfg else "float32"
+    if precision not in ("float32", "float64"):
+        raise ConfigError(f"--precision must be float32 or float64, got {precision!r}")
+    if from_cfg and cfg.sim.precision != precision:
+        raise ConfigError(f"--precision {precision} conflicts with sim.precision = "
+                          f"{cfg.sim.precision!r} set in the configuration; give only one")
+    return precision
+
+
+def montecarlo_job(cfg, outdir, *, n=None, seed=None, chunk=None, precision=None,
                    figures: bool = True, progress: bool = True, echo=print,
-                   controller=None) -> dict:
+                   controller=None, resume: bool = False) -> dict:
     """Run the ``[montecarlo]`` batch of ``cfg`` and write ``runs.npz``,
     ``summary.json``, ``config.toml`` and ``figures/`` to ``outdir``.
 
     ``n``, ``seed``, ``chunk`` override the section's keys; ``precision`` is the
-    batch's (default float32); ``controller`` any :class:`auvjax.Controller` (default:
+    batch's (:func:`batch_precision`: default ``sim.precision`` if the configuration
+    sets it, else float32); ``controller`` any :class:`auvjax.Controller` (default:
     the paper's in ``[sim] mode``). Returns the summary (:func:`auvjax.summarize_batch` plus
     timings, peak RSS and examples of diverged runs).
+
+    Each completed chunk of runs is saved at once to ``outdir/chunks/``
+    (:class:`auvjax.batch.ChunkStore`, removed when the outputs are written);
+    ``resume=True`` continues a killed batch from them, with the same results as an
+    uninterrupted run (a different configuration, seed, n, chunk or precision is
+    refused).
     """
     t_start = time.perf_counter()
+    out = prepare_out_dir(outdir)  # before any work
     mc = dict(cfg["montecarlo"])
     for key, value in (("n", n), ("seed", seed), ("chunk", chunk)):
         if value is not None:
             mc[key] = value
     mc = check_montecarlo(mc, cfg.scenario.vehicle)
+    precision = batch_precision(cfg, precision)
     opts = dataclasses.replace(cfg.sim, precision=precision, save_every=None)
     sc = cfg.scenario
-    out = Path(outdir)
-    out.mkdir(parents=True, exist_ok=True)
+    fingerprint = {"config": {k: v for k, v in cfg.sections.items() if k != "montecarlo"},
+                   "montecarlo": mc, "precision": precision}
+    if controller is not None:
+        fingerprint["controller"] = repr(controller)
+    store = ChunkStore(out / "chunks", fingerprint, resume=resume, write=is_writer())
 
     t0 = time.perf_counter()
     initial, vehicle = sample_runs(jax.random.key(mc["seed"]), mc["n"], sc, mc)
@@ -74,12 +103,14 @@ def montecarlo_job(cfg, outdir, *, n=None, seed=None, chunk=None, precision="flo
     plant_kw = dict(plant=template, plant_errors=errors if perturbed else None,
                     controller=controller)
     batch = run_batch(sc, opts, initial, plant_vehicle, chunk=mc["chunk"],
-                      progress=progress,
+                      progress=progress, store=store,
                       converge_tol=mc["converge_tol"], **plant_kw)
     if template is not None:  # record the Table 1 each run's plant actually had
         vehicle = perturb_vehicle(vehicle, errors) if perturbed else jax.tree.map(
             lambda a, p: np.full(np.shape(a), p), vehicle, template.vehicle)
     summary = summarize(batch)
+    if not is_writer():  # several processes (jax.distributed): process 0 writes
+        return summary
 
     arrays = {f"initial_{f}": np.asarray(v) for f, v in initial._asdict().items()}
     arrays.update({f"plant_{f}": np.asarray(v) for f, v in vehicle._asdict().items()})
@@ -123,6 +154,7 @@ def montecarlo_job(cfg, outdir, *, n=None, seed=None, chunk=None, precision="flo
                            for i in np.flatnonzero(batch.diverged)[:20]],
     )
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default))
+    store.remove()  # the batch is complete: runs.npz holds every chunk
     echo(f"{batch.n} runs: {summary['converged']} converged, {summary['not_converged']} "
           f"not converged, {summary['diverged']} diverged {summary['diverged_by_reason']}; "
           f"{summary['throughput_steps_per_s']:.3g} steps/s on {summary['devices']} "
