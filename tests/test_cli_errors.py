@@ -17,9 +17,9 @@ import pytest
 
 import auvjax as aj
 from auvjax.cli import main
-from auvjax.jobs._montecarlo import batch_precision
-from auvjax.jobs._signals import (EXIT_INTERRUPTED, EXIT_TERMINATED, Interrupted,
-                                  interrupt_message, interrupt_status, sigterm_as_interrupt)
+from auvjax.jobs import (EXIT_INTERRUPTED, EXIT_TERMINATED, Interrupted, batch_precision,
+                         sigterm_as_interrupt)
+from auvjax.jobs._signals import interrupt_message, interrupt_status
 
 SHORT = ["--set", "sim.horizon=1.0"]
 COMMANDS = {

@@ -7,3 +7,8 @@ from ._animate import animate_job as animate_job
 from ._compare import compare_job as compare_job
 from ._montecarlo import montecarlo_job as montecarlo_job
 from ._simulate import simulate_job as simulate_job
+from ._montecarlo import batch_precision as batch_precision
+from ._signals import EXIT_INTERRUPTED as EXIT_INTERRUPTED
+from ._signals import EXIT_TERMINATED as EXIT_TERMINATED
+from ._signals import Interrupted as Interrupted
+from ._signals import sigterm_as_interrupt as sigterm_as_interrupt
