@@ -11,11 +11,14 @@ from __future__ import annotations
 
 import os
 import tempfile
+import zipfile
 from pathlib import Path
+
+import numpy as np
 
 from ._errors import ConfigError
 
-__all__ = ["prepare_out_dir", "prepare_out_file", "check_source_dir"]
+__all__ = ["prepare_out_dir", "prepare_out_file", "check_source_dir", "read_npz"]
 
 
 def _why(exc: OSError, path: Path) -> str:
@@ -36,6 +39,8 @@ def _why(exc: OSError, path: Path) -> str:
 def prepare_out_dir(path, option: str = "--out") -> Path:
     """Create the output directory ``path`` (with its parents) and check that a file can
     be written in it; raises :class:`auvjax.ConfigError` naming ``option`` and ``path``."""
+    if not os.fspath(path):
+        raise ConfigError(f"{option} is empty; give a directory (e.g. {option} out/run)")
     p = Path(path)
     try:
         p.mkdir(parents=True, exist_ok=True)
@@ -81,3 +86,17 @@ def check_source_dir(path, option: str = "--from") -> Path:
     except OSError as exc:
         raise ConfigError(f"{option} {str(path)!r}: cannot read it: {_why(exc, p)}") from None
     return p
+
+
+def read_npz(path, option: str = "--from") -> dict:
+    """All arrays of the ``.npz`` file ``path`` (no pickles), read at once; a file that
+    cannot be read or is not such an archive raises :class:`auvjax.ConfigError` naming
+    it."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return {k: z[k] for k in z.files}
+    except (OSError, EOFError, zipfile.BadZipFile) as exc:
+        why = exc.strerror if isinstance(exc, OSError) and exc.strerror else exc
+        raise ConfigError(f"{option}: cannot read {str(path)!r}: {why}") from None
+    except ValueError:  # not a zip archive: np.load took it for a pickle
+        raise ConfigError(f"{option}: {str(path)!r} is not an .npz archive") from None

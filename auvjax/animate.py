@@ -27,7 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 from ._guidance import look_ahead
 from ._path import path_point
-from ._userpaths import prepare_out_file
+from ._userpaths import prepare_out_file, read_npz
 from .controllers.paper import Trajectory
 from ._vehicle import hull_outline
 
@@ -51,11 +51,11 @@ def load_trajectory(path):
     Returns an :class:`auvjax.Trajectory` of NumPy arrays. ``ValueError`` if a field is
     missing.
     """
-    with np.load(path) as data:
-        missing = [k for k in Trajectory._fields if k not in data.files]
-        if missing:
-            raise ValueError(f"{path}: not an auvjax trajectory (missing {', '.join(missing)})")
-        return Trajectory(**{k: np.asarray(data[k]) for k in Trajectory._fields})
+    data = read_npz(path)
+    missing = [k for k in Trajectory._fields if k not in data]
+    if missing:
+        raise ValueError(f"{path}: not an auvjax trajectory (missing {', '.join(missing)})")
+    return Trajectory(**{k: np.asarray(data[k]) for k in Trajectory._fields})
 
 
 def guidance_points(scenario, eta):

@@ -113,6 +113,29 @@ def test_animate_sources_refused(argv, needles, files, compiles):
     _refused(["animate", *argv], *needles, compiles=compiles)
 
 
+@pytest.mark.parametrize("name", ["runs.npz", "trajectory.npz"])
+def test_animate_source_that_is_not_an_archive_is_named(name, files, compiles):
+    src = files / "src"
+    src.mkdir()
+    (src / name).write_bytes(b"\x93NUMPY junk")
+    (src / "config.toml").write_text("[sim]\n")
+    _refused(["animate", "--from", str(src), "--out", str(files / "a.gif")],
+             "--from", str(src / name), compiles=compiles)
+
+
+def test_empty_out_refused(tmp_path, monkeypatch, compiles):
+    monkeypatch.chdir(tmp_path)  # '' would have meant the working directory
+    _refused(["simulate", *SHORT, "--out", ""], "--out is empty", compiles=compiles)
+    assert not os.listdir(tmp_path)
+
+
+def test_corrupt_chunk_manifest_is_named(tmp_path, compiles):
+    (tmp_path / "chunks").mkdir()
+    (tmp_path / "chunks" / "manifest.json").write_text("not json")
+    _refused(COMMANDS["montecarlo"] + ["--resume", "--out", str(tmp_path)],
+             "manifest.json", "delete", compiles=compiles)
+
+
 def test_internal_oserror_keeps_its_traceback(monkeypatch, tmp_path):
     """A real OSError in the project's code is a bug: it propagates (traceback)."""
     import auvjax.jobs._simulate as js

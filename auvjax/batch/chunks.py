@@ -74,7 +74,7 @@ class ChunkStore:
             if not manifest.is_file():
                 raise ConfigError(f"{option}: no unfinished batch in {str(self.dir)!r} "
                                   f"(no {MANIFEST}); run without {option}")
-            old = dict(json.loads(manifest.read_text()).get("fingerprint", {}))
+            old = dict(self._manifest().get("fingerprint", {}))
             for k in _CHUNKING:  # checked by begin(), once the chunk size is known
                 old.pop(k, None)
             diff = _first_difference(old, self.fingerprint)
@@ -85,8 +85,19 @@ class ChunkStore:
         elif manifest.is_file() and write:
             k = len(self.completed())
             raise ConfigError(f"{str(self.dir)!r} holds {k} completed chunk(s) of an "
-                              f"unfinished batch; pass {option} to continue it, or choose "
-                              "another --out")
+                              f"unfinished batch; pass {option} to continue it, or delete "
+                              "that directory, or choose another --out")
+
+    def _manifest(self) -> dict:
+        path = self.dir / MANIFEST
+        try:
+            doc = json.loads(path.read_text(encoding="utf-8"))
+            doc["fingerprint"]["n_chunks"]
+            return doc
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise ConfigError(f"{self.option}: {str(path)!r} is not a chunk manifest "
+                              f"written by auvjax ({type(exc).__name__}); delete "
+                              f"{str(self.dir)!r} to start over") from None
 
     def _file(self, i: int) -> Path:
         return self.dir / f"chunk-{i:06d}.npz"
@@ -103,7 +114,7 @@ class ChunkStore:
         fp = {**self.fingerprint, "n_runs": n, "chunk": chunk, "n_chunks": n_chunks}
         manifest = self.dir / MANIFEST
         if self.resume:
-            old = json.loads(manifest.read_text())["fingerprint"]
+            old = self._manifest()["fingerprint"]
             diff = _first_difference(old, fp)
             if diff:
                 raise ConfigError(

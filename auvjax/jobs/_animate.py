@@ -34,7 +34,7 @@ from ..animate import DEFAULT_FPS, DEFAULT_MAX_FRAMES, animate_runs, load_trajec
 from ..batch import batch_trajectories
 from ..config import controller_from_config, load_config, plant_from_config
 from ._common import save_every_for
-from .._userpaths import check_source_dir, prepare_out_file
+from .._userpaths import check_source_dir, prepare_out_file, read_npz
 
 __all__ = ["animate_job"]
 
@@ -59,21 +59,21 @@ def _from_simulate(spec, d: _FsPath):
 def _from_montecarlo(spec, d: _FsPath, runs: int):
     cfg_file = d / "config.toml"
     cfg = _config(spec, cfg_file if cfg_file.is_file() else None)
-    with np.load(d / "runs.npz") as data:
-        need = [f"initial_{f}" for f in State._fields] + [f"plant_{f}" for f in
-                                                          VehicleParams._fields]
-        missing = [k for k in need if k not in data.files]
-        if missing:
-            raise ValueError(f"--from {d}: runs.npz lacks {', '.join(missing[:4])}"
-                             + (" ..." if len(missing) > 4 else "")
-                             + " (write it with `auvjax montecarlo --out DIR`)")
-        n = int(np.shape(data["initial_x"])[0])
-        k = min(int(runs), n)
-        initial = State(**{f: np.asarray(data[f"initial_{f}"])[:k] for f in State._fields})
-        vehicle = VehicleParams(**{f: np.asarray(data[f"plant_{f}"])[:k] for f in
-                                   VehicleParams._fields})
-        status = ([str(s) for s in data["status_name"][:k]] if "status_name" in data.files
-                  else [""] * k)
+    data = read_npz(d / "runs.npz")
+    need = [f"initial_{f}" for f in State._fields] + [f"plant_{f}" for f in
+                                                      VehicleParams._fields]
+    missing = [k for k in need if k not in data]
+    if missing:
+        raise ValueError(f"--from {d}: runs.npz lacks {', '.join(missing[:4])}"
+                         + (" ..." if len(missing) > 4 else "")
+                         + " (write it with `auvjax montecarlo --out DIR`)")
+    n = int(np.shape(data["initial_x"])[0])
+    k = min(int(runs), n)
+    initial = State(**{f: np.asarray(data[f"initial_{f}"])[:k] for f in State._fields})
+    vehicle = VehicleParams(**{f: np.asarray(data[f"plant_{f}"])[:k] for f in
+                               VehicleParams._fields})
+    status = ([str(s) for s in data["status_name"][:k]] if "status_name" in data
+              else [""] * k)
     opts = dataclasses.replace(cfg.sim, save_every=None)
     se = save_every_for(opts.n_steps, 600)
     # runs.npz holds each run's plant Table 1 (model error included); the other [plant]
