@@ -33,6 +33,8 @@ def register(subparsers) -> None:
         "montecarlo",
         help="batch of runs over sampled initial conditions and plant uncertainty",
         description=sys.modules[montecarlo_job.__module__].__doc__ + "\n" + _DEVICES_HELP,
+        epilog="exit status: 0 done, 2 bad input (one line, nothing run), 130 Ctrl-C, 143\n"
+        "SIGTERM (the completed chunks are kept in DIR/chunks/: continue with --resume)",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_config_args(p)
