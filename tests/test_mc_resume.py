@@ -148,3 +148,33 @@ def test_resume_of_an_unfinished_batch_fills_it_in(unfinished, reference):
 def test_resume_without_a_batch_is_refused(tmp_path):
     rc, err = _main(ARGS + ["--out", str(tmp_path / "none"), "--resume"])
     assert rc == 2 and "no unfinished batch" in err and len(err.strip().splitlines()) == 1
+
+
+def test_chunk_store_rules(tmp_path):
+    """The store without a batch: what is refused, what is kept, what is ignored."""
+    import jax
+
+    from auvjax import ConfigError
+    from auvjax.batch import ChunkStore
+
+    d, fp = tmp_path / "chunks", {"seed": 1, "config": {"sim": {"dt": 0.01}}}
+    tree = (np.arange(4, dtype=np.int32), {"a": np.linspace(0.0, 1.0, 4)})
+    assert ChunkStore(d, fp).begin(10, 4, 3) == set()
+    assert ChunkStore(d, fp).begin(10, 4, 3) == set()  # nothing completed: a fresh start
+    s = ChunkStore(d, fp)
+    s.begin(10, 4, 3)
+    s.save(1, tree)
+    (d / "chunk-000002.npz.tmp").write_bytes(b"half a file")  # a write killed mid-way
+    with pytest.raises(ConfigError, match="holds 1 completed chunk"):
+        ChunkStore(d, fp)
+    r = ChunkStore(d, fp, resume=True)
+    assert r.begin(10, 4, 3) == {1}
+    got = r.load(1, jax.tree.structure(tree))
+    np.testing.assert_array_equal(got[0], tree[0])
+    np.testing.assert_array_equal(got[1]["a"], tree[1]["a"])
+    with pytest.raises(ConfigError, match=r"config\.sim\.dt = 0\.01, now 0\.02"):
+        ChunkStore(d, {"seed": 1, "config": {"sim": {"dt": 0.02}}}, resume=True)
+    with pytest.raises(ConfigError, match="chunk = 4, now 8"):
+        ChunkStore(d, fp, resume=True).begin(10, 8, 2)
+    ChunkStore(d, fp, write=False).begin(10, 4, 3)  # a reader neither refuses nor writes
+    assert ChunkStore(d, fp, resume=True).completed() == [1]

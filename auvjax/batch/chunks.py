@@ -54,8 +54,8 @@ class ChunkStore:
         fingerprint: a JSON-able dict of everything the results depend on.
         resume: continue the batch already in ``directory`` (refused, one line, if
             there is none or its fingerprint differs); without it, a directory holding
-            an unfinished batch is refused too, so that no completed work is lost by
-            mistake.
+            completed chunks of an unfinished batch is refused too, so that no completed
+            work is lost by mistake.
         option: how to name the resume switch in messages.
         write: save chunks and the manifest (False on the processes other than the
             first of a multi-process run, which read them only; a resumed
@@ -82,7 +82,7 @@ class ChunkStore:
                 raise ConfigError(
                     f"{option}: the batch in {str(self.dir)!r} was run with {diff[0]} = "
                     f"{diff[1]!r}, now {diff[2]!r}; use the same settings or a new --out")
-        elif manifest.is_file() and write:
+        elif write and manifest.is_file() and self.completed():  # work would be lost
             k = len(self.completed())
             raise ConfigError(f"{str(self.dir)!r} holds {k} completed chunk(s) of an "
                               f"unfinished batch; pass {option} to continue it, or delete "
