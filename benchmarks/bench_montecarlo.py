@@ -2,19 +2,15 @@
 
     PYTHONPATH=. python benchmarks/bench_montecarlo.py                       # everything
     PYTHONPATH=. python benchmarks/bench_montecarlo.py --horizon 10 --repeats 2 \
-        --sizes 1,64,1024 --numpy-steps 100 --ivp-runs 2                      # brief
+        --sizes 1,64,1024                                                     # brief
     PYTHONPATH=. python benchmarks/bench_montecarlo.py --compare-devices 1,2 # layouts
 
 Prints medians over ``--repeats`` and the ratios measured in the same process:
   * single run (150 s): steps/s after compile, compile time (float32, float64);
   * batch throughput (trajectory-steps/s, compile excluded) for each B and precision,
     with the process's peak RSS after each (monotone: a high-water mark);
-  * the same closed loop vectorised in NumPy (benchmarks/numpy_baseline.py: same
-    controller, same RK4, same dt, float64), timed over ``--numpy-steps`` steps at the
-    largest B (throughput per step does not depend on the horizon);
-  * a per-run loop over scipy's solve_ivp (RK45, rtol 1e-6, atol 1e-6) on a few runs of
-    the same batch; accuracy matched by comparing both to a DOP853 rtol = atol = 1e-11
-    reference of the same runs (final position error);
+  (the NumPy, Numba and solve_ivp baselines are measured side by side with auvjax by
+  ``benchmarks/run_all.py --only baselines``);
   * XLA's cost analysis of one vectorised vector-field evaluation -> FLOP per
     trajectory-step, the achieved FLOP rate, and an elementwise-throughput probe of
     this CPU (fused multiply-adds; sin) for scale.
@@ -59,11 +55,9 @@ def parse():
     p.add_argument("--sizes", default="1,64,1024,4096")
     p.add_argument("--precisions", default="float32,float64")
     p.add_argument("--repeats", type=int, default=3)
-    p.add_argument("--numpy-steps", type=int, default=300)
-    p.add_argument("--ivp-runs", type=int, default=3)
     p.add_argument("--cpu-devices", type=int, default=None)
     p.add_argument("--compare-devices", default=None, help="e.g. 1,2")
-    p.add_argument("--skip", default="", help="comma list of: single,batch,numpy,ivp,flops")
+    p.add_argument("--skip", default="", help="comma list of: single,batch,flops")
     p.add_argument("--json", default=None, help="write the results here")
     return p.parse_args()
 
@@ -77,7 +71,7 @@ def compare_devices(args):
         path = f"/tmp/bench_mc_dev{k}_{j}.json"
         cmd = [sys.executable, __file__, "--cpu-devices", str(k), "--horizon", str(args.horizon),
                "--sizes", args.sizes.split(",")[-1], "--precisions", args.precisions,
-               "--repeats", str(args.repeats), "--skip", "single,numpy,ivp,flops",
+               "--repeats", str(args.repeats), "--skip", "single,flops",
                "--json", path]
         print("$", " ".join(cmd), flush=True)
         subprocess.run(cmd, check=True)
@@ -109,8 +103,6 @@ def main():
 
     import auvjax as aj
     from auvjax import DEFAULT_MAX_CHUNK, run_batch, sample_runs
-
-    import numpy_baseline as nb
 
     skip = set(filter(None, args.skip.split(",")))
     sizes = [int(s) for s in args.sizes.split(",")]
@@ -176,62 +168,6 @@ def main():
                 batches[(prec, "auto")] = (b, t_run)
                 print(f"batch {key}: {sps:.3g} traj-steps/s ({1e9 / sps:.0f} ns each), run "
                       f"{t_run:.2f} s", flush=True)
-
-    # --- NumPy vectorised ----------------------------------------------------------
-    P = nb.Params(sc)
-    plant = nb.Plant(sc.vehicle)
-    if "numpy" not in skip:
-        q0 = tuple(np.asarray(a, float) for a in take(ini, B_max))
-        steps = args.numpy_steps
-        t_np, _ = median_time(lambda: nb.simulate_batch(P, plant, q0, 0.01, steps),
-                              max(1, min(args.repeats, 2)))
-        sps_np = B_max * steps / t_np
-        out["numpy"] = dict(B=B_max, steps=steps, run_s=t_np, steps_per_s=sps_np)
-        print(f"NumPy vectorised float64 B={B_max}: {sps_np:.3g} traj-steps/s "
-              f"({1e9 / sps_np:.0f} ns each; {steps} steps in {t_np:.2f} s)", flush=True)
-        for prec in precisions:
-            if (prec, B_max) in batches:
-                b, t_run = batches[(prec, B_max)]
-                ratio = (B_max * b.info["n_steps"] / t_run) / sps_np
-                out["numpy"][f"ratio_{prec}"] = ratio
-                print(f"  auvjax {prec} / NumPy float64 at B={B_max}: {ratio:.2f}x")
-            if (prec, "auto") in batches:
-                b, t_run = batches[(prec, "auto")]
-                ratio = (B_max * b.info["n_steps"] / t_run) / sps_np
-                out["numpy"][f"ratio_{prec}_auto_chunk"] = ratio
-                print(f"  auvjax {prec} (chunks of {b.info['chunk']}) / NumPy float64 at "
-                      f"B={B_max}: {ratio:.2f}x")
-
-    # --- solve_ivp ------------------------------------------------------------------
-    if "ivp" not in skip and args.ivp_runs > 0:
-        k = args.ivp_runs
-        res = []
-        opts64 = aj.SimOptions(horizon=args.horizon, save_every=None, precision="float64")
-        if ("float64", B_max) in batches:
-            b64, t64 = batches[("float64", B_max)]
-        else:
-            b64 = run_batch(sc, opts64, take(ini, B_max), chunk=B_max)
-            t64 = b64.info["run_s"]
-        for i in range(k):
-            q0 = [float(np.asarray(a)[i]) for a in ini]
-            sol, t_ivp = nb.solve_ivp_run(P, plant, q0, args.horizon)
-            ref, _ = nb.solve_ivp_run(P, plant, q0, args.horizon, rtol=1e-11, atol=1e-11,
-                                      method="DOP853")
-            zr = ref.y[:, -1]
-            e_ivp = float(np.hypot(*(sol.y[:2, -1] - zr[:2])))
-            fin = b64.final
-            e_jax = float(np.hypot(float(fin.x[i]) - zr[0], float(fin.y[i]) - zr[1]))
-            res.append(dict(run=i, ivp_s=t_ivp, nfev=int(sol.nfev), err_ivp_m=e_ivp,
-                            err_auvjax_rk4_m=e_jax, status=str(b64.status_names[i])))
-            print(f"solve_ivp run {i}: {t_ivp:.2f} s ({sol.nfev} RHS evaluations); final "
-                  f"position error vs DOP853 1e-11: RK45 {e_ivp:.2e} m, auvjax RK4 dt=0.01 "
-                  f"float64 {e_jax:.2e} m", flush=True)
-        per_traj_jax = t64 / B_max
-        per_ivp = statistics.median(r["ivp_s"] for r in res)
-        out["ivp"] = dict(runs=res, per_run_s=per_ivp, auvjax_per_traj_s=per_traj_jax,
-                          ratio=per_ivp / per_traj_jax, B=B_max)
-        print(f"  per trajectory: solve_ivp {per_ivp:.3g} s, auvjax float64 at B={B_max} "
-              f"{per_traj_jax:.3g} s -> {per_ivp / per_traj_jax:.0f}x", flush=True)
 
     # --- FLOPs ------------------------------------------------------------------------
     if "flops" not in skip:

@@ -1,0 +1,532 @@
+"""Run the published benchmarks, store their results, and regenerate the published tables.
+
+    python benchmarks/run_all.py --out benchmarks/results            # the default set
+    python benchmarks/run_all.py --out benchmarks/results --only baselines,simulate
+    python benchmarks/run_all.py --out /tmp/smoke --quick            # smoke size (CI)
+    python benchmarks/run_all.py --out benchmarks/results --docs-only  # tables from stored results
+
+Sections (``--only``; default: baselines, simulate, montecarlo):
+
+- ``baselines``: auvjax float64 and float32 batches (``auvjax.run_batch``, all devices,
+  one chunk) side by side with the vectorised NumPy loop, the Numba loop and
+  ``solve_ivp`` (``numpy_baseline.py``, ``numba_baseline.py``, ``scipy_baseline.py``),
+  each checked against auvjax's trajectory first (``baseline_check.py``). Each repeat
+  times every implementation once, one after the other, so the ratios are taken within
+  a repeat; the tables give medians and the min-max spread.
+- ``simulate``: wall time of ``auvjax simulate`` (the paper, 150 s), three runs in a row.
+- ``montecarlo``: ``auvjax montecarlo --n 10000`` (150 s, default precision): wall time,
+  compile, throughput, peak RSS.
+- ``core``: ``bench_core.py`` (single run, compile, gradient).
+- ``envelope``: ``envelope.py --n 10000`` (writes results/envelope.{json,png} itself).
+- ``tune``: ``auvjax tune`` with its defaults (only when named: ``--only tune``).
+
+Each section writes ``OUT/run_all/<section>.json`` with the machine it ran on (CPU
+model, cores, load average at start and end, JAX version and devices, the device kind
+on a GPU, the commit). Then ``OUT/run_all/summary.md`` and the tables between the
+``<!-- run_all:NAME -->`` markers of ``benchmarks/README.md`` and ``README.md`` are
+rewritten from every stored section result (``--docs ROOT`` chooses the tree; with
+``--quick`` the documents are left alone unless ``--docs`` is given).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import platform
+import re
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+sys.path.insert(0, HERE)
+
+DEFAULT_SECTIONS = ("baselines", "simulate", "montecarlo")
+ALL_SECTIONS = ("baselines", "simulate", "montecarlo", "core", "envelope", "tune")
+
+
+# --- the machine ---------------------------------------------------------------------
+def _cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def _git(*args) -> str:
+    try:
+        return subprocess.run(["git", "-C", ROOT, *args], capture_output=True, text=True,
+                              check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def machine() -> dict:
+    """The machine and software a result was measured with."""
+    import jax
+    import numpy as np
+
+    devs = jax.devices()
+    rec = dict(cpu_model=_cpu_model(), cpu_count=os.cpu_count(),
+               usable_cores=len(os.sched_getaffinity(0)), load_avg_start=os.getloadavg(),
+               platform=platform.platform(), python=platform.python_version(),
+               jax=jax.__version__, numpy=np.__version__,
+               devices=[str(d) for d in devs], device_platform=devs[0].platform,
+               device_kind=devs[0].device_kind, commit=_git("rev-parse", "--short", "HEAD"),
+               dirty=bool(_git("status", "--porcelain", "--untracked-files=no")),
+               date_utc=datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M"))
+    for mod in ("numba", "scipy"):
+        try:
+            rec[mod] = __import__(mod).__version__
+        except ImportError:
+            rec[mod] = None
+    return rec
+
+
+def spread(xs) -> dict:
+    xs = list(xs)
+    return dict(median=statistics.median(xs), min=min(xs), max=max(xs), n=len(xs))
+
+
+# --- baselines -----------------------------------------------------------------------
+def _timed(fn):
+    c0, t0 = time.process_time(), time.perf_counter()
+    out = fn()
+    return out, time.perf_counter() - t0, time.process_time() - c0
+
+
+def section_baselines(a) -> dict:
+    import numpy as np
+
+    import auvjax as aj
+    import baseline_check as bc
+    import baseline_model as bm
+    import numpy_baseline as npb
+
+    try:
+        import numba_baseline as nbb
+    except ImportError:
+        nbb = None
+    try:
+        import scipy_baseline as spb
+    except ImportError:
+        spb = None
+    q = a.quick
+    sizes = [256] if q else [int(s) for s in a.sizes.split(",")]
+    horizon = 0.5 if q else a.horizon
+    check_h = 2.0 if q else 150.0
+    repeats = 1 if q else a.repeats
+    res = dict(horizon_s=horizon, check_horizon_s=check_h, repeats=repeats, sizes=sizes,
+               numpy_steps=a.numpy_steps, checks={}, batch={}, ratios={})
+    # 1. every baseline reproduces auvjax's trajectory, or nothing is timed
+    runs = {"numpy": lambda q0, p, dt, n, se: npb.simulate_batch(q0, p, dt, n, se)[1]}
+    if nbb is not None:
+        runs["numba"] = lambda q0, p, dt, n, se: nbb.simulate_batch(q0, p, dt, n, se)[1]
+    for name, run in runs.items():
+        res["checks"][name] = rec = bc.check_baseline(name, run, horizon=check_h)
+        print(f"check {name}: max position difference {rec['max_position_difference_m']:.2e} m "
+              f"over {check_h:g} s (tolerance {rec['tolerance_m']:g} m)", flush=True)
+    res["numba_threads"] = nbb.threads() if nbb is not None else None
+    sc = bc.scenario()
+    p = bm.params(sc)
+    n_steps = round(horizon / bc.DT)
+    # 2. throughput side by side
+    for B in sizes:
+        q0 = bc.initial_states(B)
+        ini = bc.as_state(q0)
+        impls = {}
+        for prec in ("float64", "float32"):
+            opts = aj.SimOptions(horizon=horizon, save_every=None, precision=prec)
+            b = aj.run_batch(sc, opts, ini, chunk=B)  # compile
+            bad = int(np.sum(b.diverged))
+            res.setdefault("auvjax_compile_s", {})[f"{prec} B={B}"] = b.info["compile_s"]
+            res.setdefault("auvjax_devices", b.info["devices"])
+            if bad:
+                raise RuntimeError(f"auvjax {prec}: {bad} runs diverged in the benchmark batch")
+            impls[f"auvjax {prec}"] = (
+                lambda opts=opts: aj.run_batch(sc, opts, ini, chunk=B), n_steps)
+        if nbb is not None:
+            nbb.simulate_batch(q0, p, bc.DT, 2)  # compile
+            impls["numba float64"] = (lambda: nbb.simulate_batch(q0, p, bc.DT, n_steps), n_steps)
+        np_steps = 10 if q else a.numpy_steps
+        impls["numpy float64"] = (lambda: npb.simulate_batch(q0, p, bc.DT, np_steps), np_steps)
+        rec = {k: dict(steps=s, wall_s=[], cpu_s=[]) for k, (_, s) in impls.items()}
+        for rep in range(repeats):
+            for name, (fn, steps) in impls.items():
+                _, wall, cpu = _timed(fn)
+                rec[name]["wall_s"].append(wall)
+                rec[name]["cpu_s"].append(cpu)
+                print(f"B={B} repeat {rep}: {name:14s} {B * steps / wall / 1e6:6.3f} M "
+                      f"traj-steps/s ({wall:.2f} s wall, {cpu:.2f} s CPU)", flush=True)
+        for name, r in rec.items():
+            r["steps_per_s"] = spread(B * r["steps"] / w for w in r["wall_s"])
+            r["cpu_steps_per_s"] = spread(B * r["steps"] / c for c in r["cpu_s"])
+        res["batch"][str(B)] = rec
+        # ratios within each repeat
+        rat = {}
+        rate = lambda k, i: B * rec[k]["steps"] / rec[k]["wall_s"][i]
+        for num in ("auvjax float64", "auvjax float32"):
+            for den in ("numpy float64", "numba float64"):
+                if den in rec:
+                    rat[f"{num} / {den}"] = spread(rate(num, i) / rate(den, i)
+                                                   for i in range(repeats))
+        res["ratios"][str(B)] = rat
+        for k, v in rat.items():
+            print(f"B={B}: {k} = {v['median']:.2f}x ({v['min']:.2f}-{v['max']:.2f})", flush=True)
+    # 3. solve_ivp, one trajectory at a time, against the batched float64 per trajectory
+    if spb is not None:
+        ivp = spb.measure(horizon=check_h, repeats=repeats, k=1)
+        B0 = sizes[0]
+        r64 = res["batch"][str(B0)]["auvjax float64"]
+        n_ivp = round(check_h / bc.DT)
+        per_traj = [w / B0 * n_ivp / r64["steps"] for w in r64["wall_s"]]
+        ivp["auvjax_float64_per_trajectory_s"] = spread(per_traj)
+        ivp["auvjax_batch"] = B0
+        ivp["ratio"] = ivp["wall_s"] / statistics.median(per_traj)
+        res["solve_ivp"] = ivp
+        r0 = ivp["runs"][0]
+        print(f"solve_ivp: {ivp['wall_s']:.3f} s per {check_h:g} s run ({r0['nfev']} RHS "
+              f"evaluations, {r0['us_per_rhs']:.0f} us each); auvjax float64 at B={B0}: "
+              f"{statistics.median(per_traj) * 1e3:.2f} ms per trajectory -> "
+              f"{ivp['ratio']:.0f}x", flush=True)
+    return res
+
+
+# --- command-line sections (subprocesses) ---------------------------------------------
+def _run_cmd(cmd, env=None, cwd=ROOT) -> dict:
+    """Run ``cmd``; wall time and the peak RSS of the child [MiB]."""
+    print("$", " ".join(cmd), flush=True)
+    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, env=env, cwd=cwd, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        sys.stderr.write(proc.stdout[-4000:] + proc.stderr[-4000:])
+        raise RuntimeError(f"{' '.join(cmd)} failed with status {proc.returncode}")
+    after = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    return dict(cmd=cmd, wall_s=wall, peak_rss_mib=max(after, before) / 1024.0,
+                peak_rss_is_upper_bound=after == before,
+                stdout_tail=proc.stdout[-1500:], stderr_tail=proc.stderr[-1500:])
+
+
+def _env():
+    env = dict(os.environ)
+    env["PYTHONPATH"] = ROOT + os.pathsep + env.get("PYTHONPATH", "")
+    env.setdefault("MPLBACKEND", "Agg")
+    return env
+
+
+def section_simulate(a) -> dict:
+    out = tempfile.mkdtemp(prefix="run_all_sim_")
+    cmd = [sys.executable, "-m", "auvjax", "simulate", "--out", out]
+    if a.quick:
+        cmd += ["--set", "sim.horizon=2.0"]
+    runs = [_run_cmd(cmd, _env()) for _ in range(1 if a.quick else 3)]
+    return dict(horizon_s=2.0 if a.quick else 150.0, runs=runs,
+                wall_s=[r["wall_s"] for r in runs],
+                note="consecutive runs of the same command: the first may compile, "
+                     "the later ones may reuse a persistent compilation cache")
+
+
+def section_montecarlo(a) -> dict:
+    out = tempfile.mkdtemp(prefix="run_all_mc_")
+    n = 64 if a.quick else a.mc_n
+    cmd = [sys.executable, "-m", "auvjax", "montecarlo", "--n", str(n), "--seed", "0",
+           "--out", out, "--no-progress"]
+    if a.quick:
+        cmd += ["--set", "sim.horizon=2.0", "--no-figures"]
+    r = _run_cmd(cmd, _env())
+    with open(os.path.join(out, "summary.json")) as fh:
+        s = json.load(fh)
+    keep = ("n", "precision", "devices", "compile_s", "wall_s", "throughput_steps_per_s",
+            "peak_rss_mib", "status_counts", "horizon", "dt", "chunk")
+    return dict(n=n, command_wall_s=r["wall_s"], child_peak_rss_mib=r["peak_rss_mib"],
+                summary={k: s.get(k) for k in keep}, cmd=r["cmd"])
+
+
+def section_core(a) -> dict:
+    path = os.path.join(tempfile.mkdtemp(prefix="run_all_core_"), "core.json")
+    cmd = [sys.executable, os.path.join(HERE, "bench_core.py"), "--repeats",
+           str(a.repeats), "--skip-autodiff-grad", "--out", path]
+    r = _run_cmd(cmd, _env())
+    with open(path) as fh:
+        return dict(result=json.load(fh), wall_s=r["wall_s"], cmd=r["cmd"])
+
+
+def section_envelope(a) -> dict:
+    cmd = [sys.executable, os.path.join(HERE, "envelope.py"), "--n", str(a.mc_n),
+           "--out", tempfile.mkdtemp(prefix="run_all_env_")]
+    r = _run_cmd(cmd, _env())
+    with open(os.path.join(HERE, "results", "envelope.json")) as fh:
+        return dict(result=json.load(fh), wall_s=r["wall_s"], cmd=r["cmd"])
+
+
+def section_tune(a) -> dict:
+    out = tempfile.mkdtemp(prefix="run_all_tune_")
+    cmd = [sys.executable, "-m", "auvjax", "tune", "--out", out, "--no-progress",
+           "--no-figures"]
+    if a.quick:
+        cmd += ["--steps", "2", "--batch", "4", "--set", "tuning.horizon=2.0"]
+    r = _run_cmd(cmd, _env())
+    with open(os.path.join(out, "report.json")) as fh:
+        rep = json.load(fh)
+    with open(os.path.join(out, "gains.json")) as fh:
+        gains = json.load(fh)
+    return dict(wall_s=r["wall_s"], peak_rss_mib=r["peak_rss_mib"], report=rep,
+                gains=gains.get("values"), cmd=r["cmd"])
+
+
+SECTIONS = dict(baselines=section_baselines, simulate=section_simulate,
+                montecarlo=section_montecarlo, core=section_core, envelope=section_envelope,
+                tune=section_tune)
+
+
+# --- tables ----------------------------------------------------------------------------
+def _m(x, unit=1e6, fmt="{:.3f}"):
+    return fmt.format(x["median"] / unit)
+
+
+def _machine_line(mach) -> str:
+    return (f"{mach['cpu_model']}, {mach['usable_cores']} cores, load average at start "
+            f"{mach['load_avg_start'][0]:.1f}; JAX {mach['jax']} on {len(mach['devices'])} "
+            f"{mach['device_platform']} device(s) ({mach['device_kind']}); commit "
+            f"{mach['commit']}{' (dirty)' if mach['dirty'] else ''}, {mach['date_utc']} UTC")
+
+
+def table_baselines(r) -> str:
+    res, mach = r["result"], r["machine"]
+    lines = [f"Measured by `python benchmarks/run_all.py --only baselines` "
+             f"([`results/run_all/baselines.json`](results/run_all/baselines.json)) on "
+             f"{_machine_line(mach)}. Trajectory-steps per second (one RK4 step of one "
+             f"run), median of {res['repeats']} repeats (min-max in brackets); auvjax and "
+             f"Numba over a {res['horizon_s']:g} s horizon, NumPy over "
+             f"{res['numpy_steps']} steps (its cost per step does not depend on the "
+             f"horizon); compile excluded. auvjax: `run_batch`, one chunk, on "
+             f"{res.get('auvjax_devices')} device(s); Numba: {res.get('numba_threads')} "
+             f"threads; NumPy: one thread. The ratios are taken within each repeat.", "",
+             "| B | implementation | M traj-steps/s | auvjax / it |", "|---|---|---|---|"]
+    for B, rec in res["batch"].items():
+        rat = res["ratios"][B]
+        for name, x in rec.items():
+            s = x["steps_per_s"]
+            vs = ""
+            if not name.startswith("auvjax"):
+                vs = ", ".join(f"{num.split()[1]}: {rat[f'{num} / {name}']['median']:.2f}× "
+                               f"({rat[f'{num} / {name}']['min']:.2f}-"
+                               f"{rat[f'{num} / {name}']['max']:.2f})"
+                               for num in ("auvjax float64", "auvjax float32")
+                               if f"{num} / {name}" in rat)
+            lines.append(f"| {B} | {name} | {_m(s)} ({s['min'] / 1e6:.3f}-{s['max'] / 1e6:.3f}) "
+                         f"| {vs} |")
+    lines += ["", "Before timing, each baseline's trajectory was checked against auvjax's "
+              "(float64, same runs):", "", "| baseline | runs | horizon | largest position "
+              "difference | tolerance |", "|---|---|---|---|---|"]
+    for name, c in res["checks"].items():
+        lines.append(f"| {name} | {c['runs']} | {c['horizon_s']:g} s | "
+                     f"{c['max_position_difference_m']:.1e} m | {c['tolerance_m']:g} m |")
+    if "solve_ivp" in res:
+        v = res["solve_ivp"]
+        r0 = v["runs"][0]
+        pt = v["auvjax_float64_per_trajectory_s"]
+        lines += ["", f"`solve_ivp` ({v['method']}, rtol {v['rtol']:g}, atol {v['atol']:g}, "
+                  f"plain-float right-hand side), one {v['horizon_s']:g} s run at a time, "
+                  f"median of {v['repeats']}:", "",
+                  "| | time per trajectory | RHS evaluations | final position vs DOP853 "
+                  "(rtol 1e-11) |", "|---|---|---|---|",
+                  f"| solve_ivp RK45 | {v['wall_s'] * 1e3:.0f} ms | {r0['nfev']} "
+                  f"({r0['us_per_rhs']:.0f} µs each) | {r0['final_position_vs_dop853_m']:.1e} m |",
+                  f"| auvjax float64, batch of {v['auvjax_batch']} (RK4, dt 0.01 s) | "
+                  f"{pt['median'] * 1e3:.2f} ms ({pt['min'] * 1e3:.2f}-{pt['max'] * 1e3:.2f}) | "
+                  f"4 per step | {r0['auvjax_final_position_vs_dop853_m']:.1e} m |", "",
+                  f"auvjax per trajectory: {v['ratio']:.0f}× faster than `solve_ivp` "
+                  f"(the batch's time per trajectory-step times the "
+                  f"{round(v['horizon_s'] / 0.01)} steps of the run). RK45 and auvjax "
+                  f"differ by {r0['final_position_vs_auvjax_m']:.1e} m at the end."]
+    return "\n".join(lines)
+
+
+def table_simulate(r) -> str:
+    res, mach = r["result"], r["machine"]
+    w = ", ".join(f"{x:.1f} s" for x in res["wall_s"])
+    return (f"`auvjax simulate --out DIR` (the paper, {res['horizon_s']:g} s, 8 figures), "
+            f"{len(res['wall_s'])} runs in a row: {w} wall "
+            f"([`results/run_all/simulate.json`](results/run_all/simulate.json); "
+            f"{_machine_line(mach)}).")
+
+
+def table_montecarlo(r) -> str:
+    res, mach = r["result"], r["machine"]
+    s = res["summary"]
+    return (f"`auvjax montecarlo --n {res['n']} --seed 0` ({s.get('horizon')} s, "
+            f"{s.get('precision')}, {s.get('devices')} device(s)): {res['command_wall_s']:.0f} s "
+            f"wall for the command (the job reports {s.get('wall_s', float('nan')):.0f} s, "
+            f"compile {s.get('compile_s', float('nan')):.1f} s, "
+            f"{(s.get('throughput_steps_per_s') or float('nan')) / 1e6:.2f} M traj-steps/s), "
+            f"peak RSS {s.get('peak_rss_mib') or res['child_peak_rss_mib']:.0f} MiB "
+            f"([`results/run_all/montecarlo.json`](results/run_all/montecarlo.json); "
+            f"{_machine_line(mach)}).")
+
+
+def table_core(r) -> str:
+    res, mach = r["result"]["result"], r["machine"]
+    lines = [f"`bench_core.py` via `run_all.py --only core` "
+             f"([`results/run_all/core.json`](results/run_all/core.json); {_machine_line(mach)}):",
+             "", "| single 150 s run | steps/s after compile | compile |", "|---|---|---|"]
+    for k, v in res["forward"].items():
+        lines.append(f"| {k} | {v['steps_per_s'] / 1e3:.0f}k | {v['compile_s']:.1f} s |")
+    if res.get("gradient"):
+        lines += ["", "| gradient w.r.t. the 7 gains, one 150 s run | compile | run | / forward |",
+                  "|---|---|---|---|"]
+        for k, v in res["gradient"].items():
+            lines.append(f"| {k} | {v['compile_s']:.0f} s | {v['run_s']:.1f} s | "
+                         f"{v['ratio_to_forward']:.1f}× |")
+    return "\n".join(lines)
+
+
+def table_tune(r) -> str:
+    res, mach = r["result"], r["machine"]
+    h = res["report"]["heldout_train_horizon"]
+    return (f"`auvjax tune` with its defaults: {res['wall_s']:.0f} s wall, peak RSS "
+            f"{res['peak_rss_mib']:.0f} MiB; held-out cost {h['paper']['J']:.4g} → "
+            f"{h['tuned']['J']:.4g} ({h['improvement_pct']['J']:.0f} %) "
+            f"([`results/run_all/tune.json`](results/run_all/tune.json); {_machine_line(mach)}).")
+
+
+def table_envelope(r) -> str:
+    res = r["result"]["result"]
+    return (f"`envelope.py --n {res['n']}`: converged fraction {res['converged_fraction']:.2%}, "
+            f"counts {res['status_counts']} ([`results/envelope.json`](results/envelope.json); "
+            f"{_machine_line(r['machine'])}).")
+
+
+def readme_speed(stored) -> str:
+    """The README's speed sentence, from the stored baselines result."""
+    r = stored.get("baselines")
+    if r is None:
+        return "No stored result yet: `python benchmarks/run_all.py --only baselines`."
+    res = r["result"]
+    B = "4096" if "4096" in res["ratios"] else next(iter(res["ratios"]))
+    rat = res["ratios"][B]
+    g = lambda k: rat[k]["median"] if k in rat else float("nan")
+    txt = (f"Measured side by side on {_machine_line(r['machine'])} (B = {B}; "
+           f"[benchmarks/README.md](benchmarks/README.md#against-the-baselines)): a float64 "
+           f"batch runs {g('auvjax float64 / numpy float64'):.1f}× the fastest vectorised "
+           f"NumPy loop we could write and {g('auvjax float64 / numba float64'):.1f}× a "
+           f"Numba loop over both cores; float32 {g('auvjax float32 / numpy float64'):.1f}× "
+           f"NumPy (float64).")
+    if "solve_ivp" in res:
+        txt += (f" Per 150 s trajectory the float64 batch is {res['solve_ivp']['ratio']:.0f}× "
+                f"faster than `solve_ivp` (RK45, rtol 1e-6) on a plain-float right-hand side.")
+    return txt
+
+
+TABLES = dict(baselines=table_baselines, simulate=table_simulate, montecarlo=table_montecarlo,
+              core=table_core, tune=table_tune, envelope=table_envelope)
+
+
+def load_stored(out) -> dict:
+    d = os.path.join(out, "run_all")
+    stored = {}
+    for name in ALL_SECTIONS:
+        p = os.path.join(d, f"{name}.json")
+        if os.path.exists(p):
+            with open(p) as fh:
+                stored[name] = json.load(fh)
+    return stored
+
+
+def replace_between(text: str, name: str, body: str) -> str:
+    """Replace what lies between ``<!-- run_all:name -->`` and ``<!-- /run_all:name -->``."""
+    pat = re.compile(rf"(<!-- run_all:{re.escape(name)} -->\n).*?(\n<!-- /run_all:{re.escape(name)} -->)",
+                     re.S)
+    if not pat.search(text):
+        return text
+    return pat.sub(lambda m: m.group(1) + body + m.group(2), text)
+
+
+def write_docs(out, docs_root) -> list:
+    stored = load_stored(out)
+    md = ["# run_all results", ""]
+    for name, r in stored.items():
+        md += [f"## {name}", "", TABLES[name](r), ""]
+    with open(os.path.join(out, "run_all", "summary.md"), "w") as fh:
+        fh.write("\n".join(md))
+    changed = []
+    if docs_root is None:
+        return changed
+    for rel in ("benchmarks/README.md", "README.md"):
+        path = os.path.join(docs_root, rel)
+        if not os.path.exists(path):
+            continue
+        with open(path) as fh:
+            text = fh.read()
+        new = text
+        for name, r in stored.items():
+            new = replace_between(new, name, TABLES[name](r))
+        new = replace_between(new, "readme-speed", readme_speed(stored))
+        if new != text:
+            with open(path, "w") as fh:
+                fh.write(new)
+            changed.append(path)
+    return changed
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter,
+                                 epilog=__doc__)
+    ap.add_argument("--out", default=os.path.join(HERE, "results"))
+    ap.add_argument("--quick", action="store_true", help="smoke size (seconds, not minutes)")
+    ap.add_argument("--only", default=None, help=f"comma list of: {', '.join(ALL_SECTIONS)}")
+    ap.add_argument("--sizes", default="4096,16384", help="batch sizes of the baselines")
+    ap.add_argument("--horizon", type=float, default=10.0,
+                    help="horizon of the timed batches [s] (the checks use 150 s)")
+    ap.add_argument("--numpy-steps", type=int, default=200, help="steps of the timed NumPy runs")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--mc-n", type=int, default=10000, help="runs of montecarlo / envelope")
+    ap.add_argument("--docs", default=None,
+                    help="tree whose README.md and benchmarks/README.md are rewritten "
+                         "(default: this repository, except with --quick)")
+    ap.add_argument("--docs-only", action="store_true",
+                    help="only rewrite the tables from the stored results")
+    a = ap.parse_args(argv)
+    names = DEFAULT_SECTIONS if a.only is None else tuple(filter(None, a.only.split(",")))
+    bad = [n for n in names if n not in SECTIONS]
+    if bad:
+        ap.error(f"--only: unknown section(s) {bad}; choose from {', '.join(ALL_SECTIONS)}")
+    docs = a.docs if a.docs is not None else (None if a.quick else ROOT)
+    os.makedirs(os.path.join(a.out, "run_all"), exist_ok=True)
+    if not a.docs_only:
+        import auvjax as aj
+
+        aj.set_cpu_devices(aj.default_cpu_devices())  # the montecarlo layout
+        import jax
+
+        jax.config.update("jax_enable_x64", True)
+        for name in names:
+            mach = machine()
+            print(f"== {name} ==  {_machine_line(mach)}", flush=True)
+            t0 = time.perf_counter()
+            result = SECTIONS[name](a)
+            mach["load_avg_end"] = os.getloadavg()
+            rec = dict(section=name, quick=a.quick, machine=mach, result=result,
+                       section_wall_s=time.perf_counter() - t0)
+            with open(os.path.join(a.out, "run_all", f"{name}.json"), "w") as fh:
+                json.dump(rec, fh, indent=1, default=float)
+    for path in write_docs(a.out, docs):
+        print(f"rewrote the tables of {path}")
+    print(f"results in {os.path.join(a.out, 'run_all')}")
+
+
+if __name__ == "__main__":
+    main()
