@@ -14,6 +14,7 @@ import importlib
 import sys
 
 from ..batch.devices import default_cpu_devices, set_cpu_devices
+from ._cache import CACHE_HELP, enable_compile_cache
 from ..config.io import load_config
 
 COMMANDS = ("simulate", "montecarlo", "tune", "compare", "scenarios", "animate")
@@ -77,8 +78,10 @@ def main(argv=None) -> int:
     # 64-bit mode only makes float64 available; float32 runs stay float32.
     jax.config.update("jax_enable_x64", True)
     parser = build_parser()
+    parser.epilog = CACHE_HELP
     args = parser.parse_args(argv)
     try:
+        enable_compile_cache()  # before the first compilation (see auvjax/cli/_cache.py)
         return int(args.func(args) or 0)
     except ValueError as exc:
         print(f"auvjax: error: {exc}", file=sys.stderr)
