@@ -20,7 +20,6 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import time
 
 import numba
 import numpy as np
@@ -28,10 +27,10 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import baseline_model as bm  # noqa: E402
 
-_rhs = numba.njit(fastmath=False)(bm.closed_loop)
+_rhs = numba.njit(fastmath=False, cache=True)(bm.closed_loop)
 
 
-@numba.njit(parallel=True, fastmath=False)
+@numba.njit(parallel=True, fastmath=False, cache=True)
 def _run(q0, p, dt, n_steps, save_every, saved):
     """RK4 of every row of ``q0`` (B, 8) for ``n_steps``; the state every
     ``save_every`` steps into ``saved`` (B, n_steps // save_every + 1, 8)."""

@@ -7,7 +7,7 @@
 
 Sections (``--only``; default: baselines, simulate, montecarlo):
 
-- ``baselines``: auvjax float64 and float32 batches (``auvjax.run_batch``, all devices,
+- ``baselines``: auvjax float64 and float32 (float64 only with ``--quick``) batches (``auvjax.run_batch``, all devices,
   one chunk) side by side with the vectorised NumPy loop, the Numba loop and
   ``solve_ivp`` (``numpy_baseline.py``, ``numba_baseline.py``, ``scipy_baseline.py``),
   each checked against auvjax's trajectory first (``baseline_check.py``). Each repeat
@@ -35,7 +35,6 @@ import datetime
 import json
 import os
 import platform
-import re
 import resource
 import statistics
 import subprocess
@@ -48,7 +47,7 @@ ROOT = os.path.dirname(HERE)
 sys.path.insert(0, HERE)
 
 DEFAULT_SECTIONS = ("baselines", "simulate", "montecarlo")
-ALL_SECTIONS = ("baselines", "simulate", "montecarlo", "core", "envelope", "tune")
+from run_all_docs import ALL_SECTIONS, machine_line, write_docs  # noqa: E402
 
 
 # --- the machine ---------------------------------------------------------------------
@@ -124,7 +123,7 @@ def section_baselines(a) -> dict:
     q = a.quick
     sizes = [256] if q else [int(s) for s in a.sizes.split(",")]
     horizon = 0.5 if q else a.horizon
-    check_h = 2.0 if q else 150.0
+    check_h = 5.0 if q else 150.0
     repeats = 1 if q else a.repeats
     res = dict(horizon_s=horizon, check_horizon_s=check_h, repeats=repeats, sizes=sizes,
                numpy_steps=a.numpy_steps, checks={}, batch={}, ratios={})
@@ -145,7 +144,7 @@ def section_baselines(a) -> dict:
         q0 = bc.initial_states(B)
         ini = bc.as_state(q0)
         impls = {}
-        for prec in ("float64", "float32"):
+        for prec in ("float64",) if q else ("float64", "float32"):
             opts = aj.SimOptions(horizon=horizon, save_every=None, precision=prec)
             b = aj.run_batch(sc, opts, ini, chunk=B)  # compile
             bad = int(np.sum(b.diverged))
@@ -177,7 +176,7 @@ def section_baselines(a) -> dict:
         rate = lambda k, i: B * rec[k]["steps"] / rec[k]["wall_s"][i]
         for num in ("auvjax float64", "auvjax float32"):
             for den in ("numpy float64", "numba float64"):
-                if den in rec:
+                if num in rec and den in rec:
                     rat[f"{num} / {den}"] = spread(rate(num, i) / rate(den, i)
                                                    for i in range(repeats))
         res["ratios"][str(B)] = rat
@@ -291,196 +290,6 @@ SECTIONS = dict(baselines=section_baselines, simulate=section_simulate,
                 tune=section_tune)
 
 
-# --- tables ----------------------------------------------------------------------------
-def _m(x, unit=1e6, fmt="{:.3f}"):
-    return fmt.format(x["median"] / unit)
-
-
-def _machine_line(mach) -> str:
-    return (f"{mach['cpu_model']}, {mach['usable_cores']} cores, load average at start "
-            f"{mach['load_avg_start'][0]:.1f}; JAX {mach['jax']} on {len(mach['devices'])} "
-            f"{mach['device_platform']} device(s) ({mach['device_kind']}); commit "
-            f"{mach['commit']}{' (dirty)' if mach['dirty'] else ''}, {mach['date_utc']} UTC")
-
-
-def table_baselines(r) -> str:
-    res, mach = r["result"], r["machine"]
-    lines = [f"Measured by `python benchmarks/run_all.py --only baselines` "
-             f"([`results/run_all/baselines.json`](results/run_all/baselines.json)) on "
-             f"{_machine_line(mach)}. Trajectory-steps per second (one RK4 step of one "
-             f"run), median of {res['repeats']} repeats (min-max in brackets); auvjax and "
-             f"Numba over a {res['horizon_s']:g} s horizon, NumPy over "
-             f"{res['numpy_steps']} steps (its cost per step does not depend on the "
-             f"horizon); compile excluded. auvjax: `run_batch`, one chunk, on "
-             f"{res.get('auvjax_devices')} device(s); Numba: {res.get('numba_threads')} "
-             f"threads; NumPy: one thread. The ratios are taken within each repeat.", "",
-             "| B | implementation | M traj-steps/s | auvjax / it |", "|---|---|---|---|"]
-    for B, rec in res["batch"].items():
-        rat = res["ratios"][B]
-        for name, x in rec.items():
-            s = x["steps_per_s"]
-            vs = ""
-            if not name.startswith("auvjax"):
-                vs = ", ".join(f"{num.split()[1]}: {rat[f'{num} / {name}']['median']:.2f}× "
-                               f"({rat[f'{num} / {name}']['min']:.2f}-"
-                               f"{rat[f'{num} / {name}']['max']:.2f})"
-                               for num in ("auvjax float64", "auvjax float32")
-                               if f"{num} / {name}" in rat)
-            lines.append(f"| {B} | {name} | {_m(s)} ({s['min'] / 1e6:.3f}-{s['max'] / 1e6:.3f}) "
-                         f"| {vs} |")
-    lines += ["", "Before timing, each baseline's trajectory was checked against auvjax's "
-              "(float64, same runs):", "", "| baseline | runs | horizon | largest position "
-              "difference | tolerance |", "|---|---|---|---|---|"]
-    for name, c in res["checks"].items():
-        lines.append(f"| {name} | {c['runs']} | {c['horizon_s']:g} s | "
-                     f"{c['max_position_difference_m']:.1e} m | {c['tolerance_m']:g} m |")
-    if "solve_ivp" in res:
-        v = res["solve_ivp"]
-        r0 = v["runs"][0]
-        pt = v["auvjax_float64_per_trajectory_s"]
-        lines += ["", f"`solve_ivp` ({v['method']}, rtol {v['rtol']:g}, atol {v['atol']:g}, "
-                  f"plain-float right-hand side), one {v['horizon_s']:g} s run at a time, "
-                  f"median of {v['repeats']}:", "",
-                  "| | time per trajectory | RHS evaluations | final position vs DOP853 "
-                  "(rtol 1e-11) |", "|---|---|---|---|",
-                  f"| solve_ivp RK45 | {v['wall_s'] * 1e3:.0f} ms | {r0['nfev']} "
-                  f"({r0['us_per_rhs']:.0f} µs each) | {r0['final_position_vs_dop853_m']:.1e} m |",
-                  f"| auvjax float64, batch of {v['auvjax_batch']} (RK4, dt 0.01 s) | "
-                  f"{pt['median'] * 1e3:.2f} ms ({pt['min'] * 1e3:.2f}-{pt['max'] * 1e3:.2f}) | "
-                  f"4 per step | {r0['auvjax_final_position_vs_dop853_m']:.1e} m |", "",
-                  f"auvjax per trajectory: {v['ratio']:.0f}× faster than `solve_ivp` "
-                  f"(the batch's time per trajectory-step times the "
-                  f"{round(v['horizon_s'] / 0.01)} steps of the run). RK45 and auvjax "
-                  f"differ by {r0['final_position_vs_auvjax_m']:.1e} m at the end."]
-    return "\n".join(lines)
-
-
-def table_simulate(r) -> str:
-    res, mach = r["result"], r["machine"]
-    w = ", ".join(f"{x:.1f} s" for x in res["wall_s"])
-    return (f"`auvjax simulate --out DIR` (the paper, {res['horizon_s']:g} s, 8 figures), "
-            f"{len(res['wall_s'])} runs in a row: {w} wall "
-            f"([`results/run_all/simulate.json`](results/run_all/simulate.json); "
-            f"{_machine_line(mach)}).")
-
-
-def table_montecarlo(r) -> str:
-    res, mach = r["result"], r["machine"]
-    s = res["summary"]
-    return (f"`auvjax montecarlo --n {res['n']} --seed 0` ({s.get('horizon')} s, "
-            f"{s.get('precision')}, {s.get('devices')} device(s)): {res['command_wall_s']:.0f} s "
-            f"wall for the command (the job reports {s.get('wall_s', float('nan')):.0f} s, "
-            f"compile {s.get('compile_s', float('nan')):.1f} s, "
-            f"{(s.get('throughput_steps_per_s') or float('nan')) / 1e6:.2f} M traj-steps/s), "
-            f"peak RSS {s.get('peak_rss_mib') or res['child_peak_rss_mib']:.0f} MiB "
-            f"([`results/run_all/montecarlo.json`](results/run_all/montecarlo.json); "
-            f"{_machine_line(mach)}).")
-
-
-def table_core(r) -> str:
-    res, mach = r["result"]["result"], r["machine"]
-    lines = [f"`bench_core.py` via `run_all.py --only core` "
-             f"([`results/run_all/core.json`](results/run_all/core.json); {_machine_line(mach)}):",
-             "", "| single 150 s run | steps/s after compile | compile |", "|---|---|---|"]
-    for k, v in res["forward"].items():
-        lines.append(f"| {k} | {v['steps_per_s'] / 1e3:.0f}k | {v['compile_s']:.1f} s |")
-    if res.get("gradient"):
-        lines += ["", "| gradient w.r.t. the 7 gains, one 150 s run | compile | run | / forward |",
-                  "|---|---|---|---|"]
-        for k, v in res["gradient"].items():
-            lines.append(f"| {k} | {v['compile_s']:.0f} s | {v['run_s']:.1f} s | "
-                         f"{v['ratio_to_forward']:.1f}× |")
-    return "\n".join(lines)
-
-
-def table_tune(r) -> str:
-    res, mach = r["result"], r["machine"]
-    h = res["report"]["heldout_train_horizon"]
-    return (f"`auvjax tune` with its defaults: {res['wall_s']:.0f} s wall, peak RSS "
-            f"{res['peak_rss_mib']:.0f} MiB; held-out cost {h['paper']['J']:.4g} → "
-            f"{h['tuned']['J']:.4g} ({h['improvement_pct']['J']:.0f} %) "
-            f"([`results/run_all/tune.json`](results/run_all/tune.json); {_machine_line(mach)}).")
-
-
-def table_envelope(r) -> str:
-    res = r["result"]["result"]
-    return (f"`envelope.py --n {res['n']}`: converged fraction {res['converged_fraction']:.2%}, "
-            f"counts {res['status_counts']} ([`results/envelope.json`](results/envelope.json); "
-            f"{_machine_line(r['machine'])}).")
-
-
-def readme_speed(stored) -> str:
-    """The README's speed sentence, from the stored baselines result."""
-    r = stored.get("baselines")
-    if r is None:
-        return "No stored result yet: `python benchmarks/run_all.py --only baselines`."
-    res = r["result"]
-    B = "4096" if "4096" in res["ratios"] else next(iter(res["ratios"]))
-    rat = res["ratios"][B]
-    g = lambda k: rat[k]["median"] if k in rat else float("nan")
-    txt = (f"Measured side by side on {_machine_line(r['machine'])} (B = {B}; "
-           f"[benchmarks/README.md](benchmarks/README.md#against-the-baselines)): a float64 "
-           f"batch runs {g('auvjax float64 / numpy float64'):.1f}× the fastest vectorised "
-           f"NumPy loop we could write and {g('auvjax float64 / numba float64'):.1f}× a "
-           f"Numba loop over both cores; float32 {g('auvjax float32 / numpy float64'):.1f}× "
-           f"NumPy (float64).")
-    if "solve_ivp" in res:
-        txt += (f" Per 150 s trajectory the float64 batch is {res['solve_ivp']['ratio']:.0f}× "
-                f"faster than `solve_ivp` (RK45, rtol 1e-6) on a plain-float right-hand side.")
-    return txt
-
-
-TABLES = dict(baselines=table_baselines, simulate=table_simulate, montecarlo=table_montecarlo,
-              core=table_core, tune=table_tune, envelope=table_envelope)
-
-
-def load_stored(out) -> dict:
-    d = os.path.join(out, "run_all")
-    stored = {}
-    for name in ALL_SECTIONS:
-        p = os.path.join(d, f"{name}.json")
-        if os.path.exists(p):
-            with open(p) as fh:
-                stored[name] = json.load(fh)
-    return stored
-
-
-def replace_between(text: str, name: str, body: str) -> str:
-    """Replace what lies between ``<!-- run_all:name -->`` and ``<!-- /run_all:name -->``."""
-    pat = re.compile(rf"(<!-- run_all:{re.escape(name)} -->\n).*?(\n<!-- /run_all:{re.escape(name)} -->)",
-                     re.S)
-    if not pat.search(text):
-        return text
-    return pat.sub(lambda m: m.group(1) + body + m.group(2), text)
-
-
-def write_docs(out, docs_root) -> list:
-    stored = load_stored(out)
-    md = ["# run_all results", ""]
-    for name, r in stored.items():
-        md += [f"## {name}", "", TABLES[name](r), ""]
-    with open(os.path.join(out, "run_all", "summary.md"), "w") as fh:
-        fh.write("\n".join(md))
-    changed = []
-    if docs_root is None:
-        return changed
-    for rel in ("benchmarks/README.md", "README.md"):
-        path = os.path.join(docs_root, rel)
-        if not os.path.exists(path):
-            continue
-        with open(path) as fh:
-            text = fh.read()
-        new = text
-        for name, r in stored.items():
-            new = replace_between(new, name, TABLES[name](r))
-        new = replace_between(new, "readme-speed", readme_speed(stored))
-        if new != text:
-            with open(path, "w") as fh:
-                fh.write(new)
-            changed.append(path)
-    return changed
-
-
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -515,7 +324,7 @@ def main(argv=None):
         jax.config.update("jax_enable_x64", True)
         for name in names:
             mach = machine()
-            print(f"== {name} ==  {_machine_line(mach)}", flush=True)
+            print(f"== {name} ==  {machine_line(mach)}", flush=True)
             t0 = time.perf_counter()
             result = SECTIONS[name](a)
             mach["load_avg_end"] = os.getloadavg()
