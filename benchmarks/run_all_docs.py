@@ -12,13 +12,21 @@ ALL_SECTIONS = ("baselines", "simulate", "montecarlo", "core", "envelope", "tune
 
 
 # --- tables ----------------------------------------------------------------------------
+def _e(x) -> str:
+    """``1e-6`` rather than ``1e-06``."""
+    m, e = f"{x:.0e}".split("e")
+    return f"{m}e{int(e)}"
+
+
 def _m(x, unit=1e6, fmt="{:.3f}"):
     return fmt.format(x["median"] / unit)
 
 
 def machine_line(mach) -> str:
+    end = mach.get("load_avg_end")
+    end = f", at the end {end[0]:.1f}" if end else ""
     return (f"{mach['cpu_model']}, {mach['usable_cores']} cores, load average at start "
-            f"{mach['load_avg_start'][0]:.1f}; JAX {mach['jax']} on {len(mach['devices'])} "
+            f"{mach['load_avg_start'][0]:.1f}{end}; JAX {mach['jax']} on {len(mach['devices'])} "
             f"{mach['device_platform']} device(s) ({mach['device_kind']}); commit "
             f"{mach['commit']}{' (dirty)' if mach['dirty'] else ''}, {mach['date_utc']} UTC")
 
@@ -34,7 +42,11 @@ def table_baselines(r) -> str:
              f"horizon); compile excluded. auvjax: `run_batch`, one chunk, on "
              f"{res.get('auvjax_devices')} device(s); Numba: {res.get('numba_threads')} "
              f"threads; NumPy: one thread. The ratios are taken within each repeat.", "",
-             "| B | implementation | M traj-steps/s | auvjax / it |", "|---|---|---|---|"]
+             "The last column divides by the process's CPU time (all its threads) instead "
+             "of the wall time: a view of the work done that depends less on the load of "
+             "this shared machine.", "",
+             "| B | implementation | M traj-steps/s | auvjax / it | M traj-steps per CPU-second |",
+             "|---|---|---|---|---|"]
     for B, rec in res["batch"].items():
         rat = res["ratios"][B]
         for name, x in rec.items():
@@ -46,8 +58,9 @@ def table_baselines(r) -> str:
                                f"{rat[f'{num} / {name}']['max']:.2f})"
                                for num in ("auvjax float64", "auvjax float32")
                                if f"{num} / {name}" in rat)
+            c = x["cpu_steps_per_s"]
             lines.append(f"| {B} | {name} | {_m(s)} ({s['min'] / 1e6:.3f}-{s['max'] / 1e6:.3f}) "
-                         f"| {vs} |")
+                         f"| {vs} | {_m(c)} |")
     lines += ["", "Before timing, each baseline's trajectory was checked against auvjax's "
               "(float64, same runs):", "", "| baseline | runs | horizon | largest position "
               "difference | tolerance |", "|---|---|---|---|---|"]
@@ -58,7 +71,7 @@ def table_baselines(r) -> str:
         v = res["solve_ivp"]
         r0 = v["runs"][0]
         pt = v["auvjax_float64_per_trajectory_s"]
-        lines += ["", f"`solve_ivp` ({v['method']}, rtol {v['rtol']:g}, atol {v['atol']:g}, "
+        lines += ["", f"`solve_ivp` ({v['method']}, rtol {_e(v['rtol'])}, atol {_e(v['atol'])}, "
                   f"plain-float right-hand side), one {v['horizon_s']:g} s run at a time, "
                   f"median of {v['repeats']}:", "",
                   "| | time per trajectory | RHS evaluations | final position vs DOP853 "
@@ -139,11 +152,12 @@ def readme_speed(stored) -> str:
     rat = res["ratios"][B]
     g = lambda k: rat[k]["median"] if k in rat else float("nan")
     txt = (f"Measured side by side on {machine_line(r['machine'])} (B = {B}; "
-           f"[benchmarks/README.md](benchmarks/README.md#against-the-baselines)): a float64 "
-           f"batch runs {g('auvjax float64 / numpy float64'):.1f}× the fastest vectorised "
-           f"NumPy loop we could write and {g('auvjax float64 / numba float64'):.1f}× a "
-           f"Numba loop over both cores; float32 {g('auvjax float32 / numpy float64'):.1f}× "
-           f"NumPy (float64).")
+           f"[benchmarks/README.md](benchmarks/README.md#against-the-baselines)), a float64 "
+           f"batch runs {g('auvjax float64 / numpy float64'):.1f}× as fast as the fastest "
+           f"vectorised NumPy loop we could write and {g('auvjax float64 / numba float64'):.1f}× "
+           f"as fast as a Numba loop over both cores; a float32 batch "
+           f"{g('auvjax float32 / numpy float64'):.1f}× and "
+           f"{g('auvjax float32 / numba float64'):.1f}× as fast as those (float64) loops.")
     if "solve_ivp" in res:
         txt += (f" Per 150 s trajectory the float64 batch is {res['solve_ivp']['ratio']:.0f}× "
                 f"faster than `solve_ivp` (RK45, rtol 1e-6) on a plain-float right-hand side.")
