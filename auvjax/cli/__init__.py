@@ -19,6 +19,7 @@ import importlib
 import sys
 
 from ..batch.devices import default_cpu_devices, set_cpu_devices
+from ._cache import CACHE_HELP, enable_compile_cache
 from ..config.io import load_config
 from ..jobs._signals import interrupt_message, interrupt_status, sigterm_as_interrupt
 
@@ -83,8 +84,10 @@ def main(argv=None) -> int:
     # 64-bit mode only makes float64 available; float32 runs stay float32.
     jax.config.update("jax_enable_x64", True)
     parser = build_parser()
+    parser.epilog = CACHE_HELP
     args = parser.parse_args(argv)
     try:
+        enable_compile_cache()  # before the first compilation (see auvjax/cli/_cache.py)
         with sigterm_as_interrupt():  # SIGTERM stops the command as Ctrl-C does
             return int(args.func(args) or 0)
     except ValueError as exc:
