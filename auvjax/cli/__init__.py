@@ -16,7 +16,7 @@ import sys
 from ..batch.devices import default_cpu_devices, set_cpu_devices
 from ..config.io import load_config
 
-COMMANDS = ("simulate", "montecarlo", "tune", "compare", "scenarios", "animate")
+COMMANDS = ("simulate", "montecarlo", "tune", "compare", "scenarios", "controllers", "animate")
 
 
 def add_config_args(parser: argparse.ArgumentParser, scenario: bool = True) -> None:

@@ -14,7 +14,8 @@ from .._scenario import Scenario
 from .._state import State
 from .._transition import Transition
 from .._vehicle import TABLE1, VehicleParams
-from ..controllers.paper import PaperController
+from ..controllers.base import Controller
+from ..controllers.registry import build_controller
 from ..controllers.paper_laws import Gains, Reference
 from ..plants.realistic import Current, LateralThruster, RealisticPlant, perturb_vehicle
 from .schema import SCHEMA
@@ -29,10 +30,13 @@ def _plant_error(name, msg):
     return ConfigError(f"plant.{name} {msg}")
 
 
-def controller_from_config(cfg) -> PaperController:
-    """The controller of a :class:`auvjax.Config`: the paper's, in ``[sim] mode`` with
-    ``[sim] derivatives`` (the one controller a config can name today)."""
-    return PaperController.from_options(cfg.sim)
+def controller_from_config(cfg) -> Controller:
+    """The controller of a :class:`auvjax.Config`: ``[controller] type`` (default the
+    paper's, in ``[sim] mode`` with ``[sim] derivatives``: ``PaperController`` exactly
+    as before the registry) with the section's parameters
+    (:func:`auvjax.build_controller`; its default parameters are the configured ones)."""
+    sec = cfg.sections.get("controller") or {"type": "paper"}
+    return build_controller(sec, cfg.sim.mode, cfg.sim.derivatives)
 
 
 def plant_errors(cfg) -> dict:

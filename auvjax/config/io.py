@@ -16,6 +16,7 @@ from typing import Any, Iterable
 
 from .._errors import ConfigError
 from .._scenarios import scenario_file
+from ..controllers.registry import CONTROLLERS, check_controller_section
 from .build import build_scenario
 from .schema import PATH_KEYS, SCHEMA, check_value, toml_value
 
@@ -104,6 +105,8 @@ def load_config(files: Iterable = (), overrides: Iterable[str] = (), doc: dict |
 
     sections = {}
     for section, keys in SCHEMA.items():
+        if section == "controller":  # the keys of the chosen type only
+            continue
         vals = {}
         for key, (default, kind, _doc) in keys.items():
             raw = given.get(section, {}).get(key, default)
@@ -116,14 +119,22 @@ def load_config(files: Iterable = (), overrides: Iterable[str] = (), doc: dict |
             f"path.{sorted(stray)[0]} does not apply to path.type = {ptype!r} (its keys: "
             f"{', '.join(sorted(PATH_KEYS[ptype]))})"
         )
+    sections["controller"] = check_controller_section(given.get("controller", {}),
+                                                      sections["sim"])
+    sections = {k: sections[k] for k in SCHEMA}  # the schema's order
     scenario, sim = build_scenario(sections)
     return Config(sections=sections, scenario=scenario, sim=sim)
 
 
 def applicable_sections(sections: dict) -> dict:
-    """A copy of ``sections`` without the ``[path]`` keys of the other path types,
-    which :func:`load_config` rejects: what a resolved config file should hold."""
+    """A copy of ``sections`` without the ``[path]`` keys of the other path types and
+    the ``[controller]`` keys of the other controllers, which :func:`load_config`
+    rejects: what a resolved config file should hold."""
     out = {k: dict(v) for k, v in sections.items()}
+    ctl = out.get("controller")
+    if ctl is not None and ctl.get("type") in CONTROLLERS:
+        mine = CONTROLLERS[ctl["type"]].keys
+        out["controller"] = {k: v for k, v in ctl.items() if k == "type" or k in mine}
     path = out.get("path")
     if path is not None and path.get("type") in PATH_KEYS:
         other = set().union(*PATH_KEYS.values()) - PATH_KEYS[path["type"]]

@@ -18,6 +18,7 @@ from .._scenario import paper_initial_state
 from .._transition import MODES, Transition
 from .._vehicle import TABLE1, VehicleParams
 from ..controllers.paper_laws import Gains, Reference
+from ..controllers.registry import DEFAULT_CONTROLLER, controller_keys, controller_names
 from ..plants.realistic import Current, LateralThruster
 
 __all__ = ["SCHEMA", "PATH_KEYS", "check_value", "describe_schema", "toml_value"]
@@ -125,6 +126,14 @@ SCHEMA: dict[str, dict[str, tuple[Any, str, str]]] = {
         "failure": ("none", "choice:none|silent|told", "lateral thruster lost at "
                     "failure_time: silent, or told (controller forced to f = 1)"),
         "failure_time": (50.0, "float", "time of the lateral thruster failure [s], >= 0"),
+    },
+    # The controller (auvjax.CONTROLLERS, `auvjax controllers`): its name and the float
+    # parameters of its own; a key of another controller is refused
+    # (auvjax.check_controller_section). The paper's gains stay in [gains].
+    "controller": {
+        "type": (DEFAULT_CONTROLLER, "choice:" + "|".join(controller_names()),
+                 "the controller (see `auvjax controllers`); paper = the paper's law"),
+        **controller_keys(),
     },
     "sim": {
         "dt": (_SIM.dt, "float", "RK4 step [s]"),
