@@ -80,6 +80,7 @@ from .config import SCHEMA as SCHEMA
 from .config import Config as Config
 from .config import applicable_sections as applicable_sections
 from .config import controller_from_config as controller_from_config
+from .config import controllers_from_config as controllers_from_config
 from .config import describe_schema as describe_schema
 from .config import load_config as load_config
 from .config import plant_errors as plant_errors
@@ -124,6 +125,7 @@ from .plants import saturate as saturate
 from .reports import COMPARE_MODES as COMPARE_MODES
 from .reports import compare_metrics as compare_metrics
 from .reports import markdown_table as markdown_table
+from .reports import tail_window as tail_window
 from .reports import summarize as summarize
 
 __version__ = "0.1.0"

@@ -11,6 +11,10 @@ One frame shows, for every run:
 * below, the transition factor ``f(t)`` of (29) (0 = fully actuated, 1 =
   under-actuated) traced up to the current time, with a gauge bar, and the time.
 
+Runs of a controller without the paper's transition (their record has no ``f``) show
+the cross-track error ``y_e(t)`` below instead, and no LOS point of (6) (which is the
+paper's guidance, not theirs).
+
 Pure matplotlib (no ``pyplot``): a :class:`~matplotlib.figure.Figure` on an Agg canvas,
 animated by :class:`matplotlib.animation.FuncAnimation` and written by
 :class:`matplotlib.animation.PillowWriter`. Frames are decimated to at most
@@ -20,6 +24,7 @@ animated by :class:`matplotlib.animation.FuncAnimation` and written by
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 from pathlib import Path as _FsPath
 from typing import Optional, Sequence
 
@@ -48,14 +53,21 @@ def _a(traj, name):
 def load_trajectory(path):
     """Read a ``trajectory.npz`` written by ``auvjax simulate --out DIR``.
 
-    Returns an :class:`auvjax.Trajectory` of NumPy arrays. ``ValueError`` if a field is
-    missing.
+    Returns an :class:`auvjax.Trajectory` of NumPy arrays for a run of the paper's
+    controller, else a NamedTuple of every array in the file (another controller's
+    record). ``ValueError`` if a field that every record has is missing.
     """
     with np.load(path) as data:
-        missing = [k for k in Trajectory._fields if k not in data.files]
+        if all(k in data.files for k in Trajectory._fields):
+            return Trajectory(**{k: np.asarray(data[k]) for k in Trajectory._fields})
+        missing = [k for k in _NEEDED if k not in data.files]
         if missing:
             raise ValueError(f"{path}: not an auvjax trajectory (missing {', '.join(missing)})")
-        return Trajectory(**{k: np.asarray(data[k]) for k in Trajectory._fields})
+        return namedtuple("Samples", data.files)(**{k: np.asarray(data[k]) for k in data.files})
+
+
+#: The fields of a record that :func:`animate_runs` needs (``f`` optional).
+_NEEDED = ("t", "x", "y", "psi", "eta", "y_e")
 
 
 def guidance_points(scenario, eta):
@@ -129,7 +141,8 @@ def animate_runs(trajectories: Sequence, scenario, out, fps: int = DEFAULT_FPS,
 
     Args:
         trajectories: a list of :class:`auvjax.Trajectory` (NumPy or JAX arrays, needs
-            ``t, x, y, psi, eta, f``); a batched trajectory (leaves ``(k, T)``, e.g. from
+            ``t, x, y, psi, eta, y_e`` and ``f``, or any flat record with those fields:
+            without ``f``, y_e is drawn instead); a batched trajectory (leaves ``(k, T)``, e.g. from
             :func:`auvjax.batch_trajectories`) counts as ``k`` runs. All runs share the
             first run's time samples (frame ``j`` shows every run at the same index).
         scenario: the :class:`auvjax.Scenario` they ran (path, L, k0).
@@ -165,14 +178,18 @@ def animate_runs(trajectories: Sequence, scenario, out, fps: int = DEFAULT_FPS,
     X = np.stack([_a(r, "x")[:n] for r in runs])
     Y = np.stack([_a(r, "y")[:n] for r in runs])
     PSI = np.stack([_a(r, "psi")[:n] for r in runs])
-    F = np.stack([_a(r, "f")[:n] for r in runs])
+    paper = all("f" in getattr(r, "_fields", ("f",)) for r in runs)
+    F = np.stack([_a(r, "f" if paper else "y_e")[:n] for r in runs])
     ETA = np.stack([_a(r, "eta")[:n] for r in runs])
     P, LOS = guidance_points(scenario, ETA)
     px, py = _path_xy(scenario, list(ETA))
 
     L = float(np.asarray(scenario.vehicle.L))
+    if not paper:  # no LOS point of (6) for another controller's guidance
+        LOS = np.full_like(LOS, np.nan)
     allx = np.concatenate([px, X.ravel(), LOS[..., 0].ravel()])
     ally = np.concatenate([py, Y.ravel(), LOS[..., 1].ravel()])
+    allx, ally = allx[np.isfinite(allx)], ally[np.isfinite(ally)]
     extent = max(np.ptp(allx), np.ptp(ally), 1e-6)
     Ld = float(hull_length) if hull_length is not None else max(L, 0.06 * extent)
     scale = Ld / L
@@ -211,29 +228,37 @@ def animate_runs(trajectories: Sequence, scenario, out, fps: int = DEFAULT_FPS,
         targets.append(ax.plot([], [], "o", color="C2", ms=4, zorder=6,
                                label="virtual target P" if i == 0 else None)[0])
         loss.append(ax.plot([], [], "^", color="C3", ms=4, zorder=6,
-                            label=r"LOS point P + $\Delta$ t$_F$" if i == 0 else None)[0])
+                            label=r"LOS point P + $\Delta$ t$_F$" if i == 0 and paper
+                            else None)[0])
         links.append(ax.plot([], [], color="C3", lw=0.6, alpha=0.7)[0])
     ax.legend(loc="best", fontsize=6, framealpha=0.8)
 
     axf.set_xlim(t[0], t[-1] if t[-1] > t[0] else t[0] + 1.0)
-    axf.set_ylim(-0.05, 1.05)
+    if paper:
+        axf.set_ylim(-0.05, 1.05)
+    else:
+        lo_, hi_ = float(np.min(F)), float(np.max(F))
+        pad_ = 0.05 * max(hi_ - lo_, 1e-6)
+        axf.set_ylim(lo_ - pad_, hi_ + pad_)
     axf.set_xlabel("t [s]", fontsize=8)
-    axf.set_ylabel("f(t) (29)", fontsize=8)
+    axf.set_ylabel("f(t) (29)" if paper else "$y_e$ [m]", fontsize=8)
     axf.tick_params(labelsize=7)
     axf.grid(alpha=0.3)
-    axf.text(1.0, 1.02, "0 fully actuated   1 under-actuated", fontsize=6, ha="right",
-             va="bottom", transform=axf.transAxes, color="gray")
+    if paper:
+        axf.text(1.0, 1.02, "0 fully actuated   1 under-actuated", fontsize=6, ha="right",
+                 va="bottom", transform=axf.transAxes, color="gray")
     ftraces = [axf.plot([], [], color=colors[i], lw=1.0)[0] for i in range(k)]
     cursor = axf.axvline(t[0], color="k", lw=0.7)
     # gauge: a bar in the top-right corner of the map, filled to f of the first run
 
     gx, gy, gw, gh = 0.50, 0.957, 0.22, 0.022  # figure coordinates
-    fig.add_artist(Rectangle((gx, gy), gw, gh, transform=fig.transFigure, fc="white", ec="k",
-                             lw=0.6, zorder=7))
     gauge = Rectangle((gx, gy), 0.0, gh, transform=fig.transFigure, fc="C1", ec="none",
-                      zorder=8)
-    fig.add_artist(gauge)
-    fig.text(gx - 0.01, gy + gh / 2, "f", ha="right", va="center", fontsize=8)
+                      zorder=8, visible=paper)
+    if paper:
+        fig.add_artist(Rectangle((gx, gy), gw, gh, transform=fig.transFigure, fc="white",
+                                 ec="k", lw=0.6, zorder=7))
+        fig.add_artist(gauge)
+        fig.text(gx - 0.01, gy + gh / 2, "f", ha="right", va="center", fontsize=8)
     clock = fig.text(0.11, 0.985, "", fontsize=8, va="top", ha="left", family="monospace")
 
     def draw(j):
@@ -250,7 +275,9 @@ def animate_runs(trajectories: Sequence, scenario, out, fps: int = DEFAULT_FPS,
             artists += [trails[r], hulls[r], targets[r], loss[r], links[r], ftraces[r]]
         cursor.set_xdata([t[i], t[i]])
         fs = F[:, i]
-        ftxt = f"f = {fs[0]:.2f}" if k == 1 else f"f in [{fs.min():.2f}, {fs.max():.2f}]"
+        sym = "f" if paper else "y_e"
+        ftxt = (f"{sym} = {fs[0]:.2f}" if k == 1 else
+                f"{sym} in [{fs.min():.2f}, {fs.max():.2f}]")
         clock.set_text(f"t = {t[i]:6.1f} s   {ftxt}")
         gauge.set_width(gw * float(np.clip(fs[0], 0.0, 1.0)))
         return artists + [cursor, clock, gauge]

@@ -46,7 +46,6 @@ __all__ = [
     "fig_controls",
     "fig_lyapunov",
     "write_paper_figures",
-    "write_compare_figures",
     "path_samples",
     "DPI",
 ]
@@ -274,7 +273,8 @@ def fig_controls(traj, k_u: Optional[float] = None, window=None, full_end=None,
     samples of ``f``. ``end = None`` means f never reached 1.
     """
     cut = _Cut(traj, t_end)
-    t, f = cut.t, cut.f
+    t = cut.t
+    f = cut.f if "f" in getattr(traj, "_fields", ("f",)) else None
     fig_no = "Fig. 9" if k_u is None or np.isclose(k_u, 1.0) else "Fig. 10"
     ku = "" if k_u is None else f" ($k_u$ = {k_u:g})"
     fig, axes = _time_panels(traj, [
@@ -285,8 +285,10 @@ def fig_controls(traj, k_u: Optional[float] = None, window=None, full_end=None,
     if window is not None and window[0] is not None:
         trans = [(window[0], window[1] if window[1] is not None else float(t[-1]))]
         fulls = [(float(t[0]), full_end)] if full_end is not None and full_end > t[0] else []
-    else:
+    elif f is not None:
         trans, fulls = _windows(t, f)
+    else:  # a controller without the paper's transition factor
+        trans, fulls = [], []
     for ax in axes:
         for i, (a, b) in enumerate(fulls):
             ax.axvspan(a, b, color=_FULL, alpha=0.6, lw=0,
@@ -306,14 +308,16 @@ def fig_lyapunov(traj, t_end=None) -> Figure:
     must never rise.
     """
     cut = _Cut(traj, t_end)
-    t, V2 = cut.t, cut.V2
+    paper = "V2" in getattr(traj, "_fields", ("V2",))
+    t, V2 = cut.t, (cut.V2 if paper else cut.V)
     fig, (ax,) = _new(figsize=(6.4, 3.4))
     pos = V2 > 0
     ax.semilogy(t[pos], V2[pos], lw=1.2)
     ax.set_xlabel("t [s]")
-    ax.set_ylabel("$V_2$ (13) [-]")
+    ax.set_ylabel("$V_2$ (13) [-]" if paper else "V [-]")
     ax.grid(alpha=0.3, which="both")
-    ax.set_title("Lyapunov function $V_2$ (13): non-increasing by (15)", fontsize=10)
+    ax.set_title("Lyapunov function $V_2$ (13): non-increasing by (15)" if paper else
+                 "the controller's Lyapunov function V", fontsize=10)
     _mark_end([ax], cut)
     return fig
 
@@ -333,7 +337,10 @@ def write_paper_figures(traj, scenario, outdir, summary: Optional[dict] = None) 
     """Write the paper's figures of one run as PNG files in ``outdir``.
 
     Args:
-        traj: a :class:`auvjax.Trajectory` (NumPy or JAX arrays).
+        traj: a :class:`auvjax.Trajectory` (NumPy or JAX arrays), or another
+            controller's record (a NamedTuple with at least ``t, x, y, psi, u, v, r, eta``,
+            the errors and the forces): then only the figures of the signals it has
+            (no Fig. 3 without ``f``, no V plot when ``V`` is 0 throughout).
         scenario: the :class:`auvjax.Scenario` that produced it (path, L, u1, u2, k_u).
         outdir: directory (created).
         summary: the run's summary (:func:`auvjax.summarize`), for the
@@ -350,97 +357,34 @@ def write_paper_figures(traj, scenario, outdir, summary: Optional[dict] = None) 
     k_u = float(np.asarray(scenario.gains.k_u))
     u1, u2 = float(np.asarray(scenario.transition.u1)), float(np.asarray(scenario.transition.u2))
     path_xy, target_xy = path_samples(scenario.path, _a(traj, "eta"))
-    figs = {
-        "fig03_transition": fig_transition(u1, u2, k_us=sorted({1.0, 0.5, k_u}, reverse=True),
-                                           u_max=max(2.5, float(np.max(_a(traj, "u"))) * 1.1)),
-        "fig04_path": fig_path(traj, path_xy, target_xy, L=float(np.asarray(scenario.vehicle.L)),
-                               t_end=t_end),
-        "fig05_errors": fig_errors(traj, t_end),
-        "fig06_velocities": fig_velocities(traj, float(np.asarray(scenario.reference.u_d)), t_end),
-        "fig07_target_speed": fig_target_speed(traj, t_end),
-        "fig08_sideslip": fig_sideslip(traj, t_end),
-        "fig09_controls": fig_controls(
-            traj, k_u,
-            window=(tr.get("start"), tr.get("end")) if "start" in tr else None,
-            full_end=tr.get("fully_actuated_end"), t_end=t_end),
-        "lyapunov": fig_lyapunov(traj, t_end),
+    have = set(traj._fields) if hasattr(traj, "_fields") else None  # None: all of them
+    L, u_d = float(np.asarray(scenario.vehicle.L)), float(np.asarray(scenario.reference.u_d))
+    window = (tr.get("start"), tr.get("end")) if "start" in tr else None
+    makers = {
+        "fig03_transition": lambda: fig_transition(
+            u1, u2, k_us=sorted({1.0, 0.5, k_u}, reverse=True),
+            u_max=max(2.5, float(np.max(_a(traj, "u"))) * 1.1)),
+        "fig04_path": lambda: fig_path(traj, path_xy, target_xy, L=L, t_end=t_end),
+        "fig05_errors": lambda: fig_errors(traj, t_end),
+        "fig06_velocities": lambda: fig_velocities(traj, u_d, t_end),
+        "fig07_target_speed": lambda: fig_target_speed(traj, t_end),
+        "fig08_sideslip": lambda: fig_sideslip(traj, t_end),
+        "fig09_controls": lambda: fig_controls(traj, k_u, window=window,
+                                               full_end=tr.get("fully_actuated_end"),
+                                               t_end=t_end),
+        "lyapunov": lambda: fig_lyapunov(traj, t_end),
     }
+    # another controller's record: the figures whose signals it has (V only if nonzero)
+    needs = {"fig03_transition": {"f"}, "fig07_target_speed": {"s_dot"},
+             "fig08_sideslip": {"beta_dot"}}
+    if have is not None:
+        v_ok = "V2" in have or ("V" in have and bool(np.any(_a(traj, "V") != 0)))
+        makers = {name: make for name, make in makers.items()
+                  if needs.get(name, set()) <= have and (name != "lyapunov" or v_ok)}
+    figs = {name: make() for name, make in makers.items()}
     written = []
     for name, fig in figs.items():
         p = outdir / f"{name}.png"
         fig.savefig(p, dpi=DPI)
         written.append(p)
-    return written
-
-
-def _zoom_end(trajs: dict, horizon: float) -> float:
-    """End of the time window that shows the transition: 1.5x the time f first reaches 1
-    in the ``transition`` run (at least 10 s), else 30 s."""
-    tr = trajs.get("transition")
-    if tr is not None and "f" in tr._fields:
-        t, f = np.asarray(tr.t), np.asarray(tr.f)
-        hit = np.flatnonzero(f >= 1.0)
-        if hit.size:
-            return float(min(horizon, max(10.0, 1.5 * t[hit[0]])))
-    return float(min(horizon, 30.0))
-
-
-_COLORS = {"transition": "C0", "switch": "C3", "under": "C2", "full": "C1"}
-
-
-def write_compare_figures(trajs: dict, scenario, outdir, horizon: float, title: str = "") -> list:
-    """``compare_path.png`` and ``compare_signals.png`` of the runs ``{name: trajectory}``
-    (the paper's modes, or any controllers: the f panel shows the runs that record f)."""
-    outdir = _FsPath(outdir)
-    what = "controller modes" if set(trajs) <= set(_COLORS) else "controllers"
-    colors = {name: _COLORS.get(name, f"C{4 + i}") for i, name in enumerate(trajs)}
-    written = []
-    etas = np.concatenate([np.asarray(tr.eta) for tr in trajs.values()])
-    lo, hi = float(etas.min()), float(etas.max())
-    grid = jnp.linspace(lo, hi + 0.02 * max(hi - lo, 1.0), 800)
-    px, py = (np.asarray(a) for a in jax.vmap(scenario.path.point)(grid))
-
-    fig = _figure(figsize=(6.4, 5.2))
-    ax = fig.subplots()
-    ax.plot(px, py, color="k", lw=1.0, ls="--", label="path")
-    for mode, tr in trajs.items():
-        ax.plot(np.asarray(tr.x), np.asarray(tr.y), color=colors[mode], lw=1.2, label=mode)
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    ax.set_title(f"paths, {len(trajs)} {what}{title}", fontsize=10)
-    fig.savefig(outdir / "compare_path.png")
-    written.append(outdir / "compare_path.png")
-
-    t_zoom = _zoom_end(trajs, horizon)
-    fig = _figure(figsize=(7.0, 8.4))
-    axes = fig.subplots(5, 1, squeeze=True)
-    for mode, tr in trajs.items():
-        t = np.asarray(tr.t)
-        c = colors[mode]
-        axes[0].plot(t, np.asarray(tr.y_e), color=c, lw=1.1, label=mode)
-        axes[1].plot(t, np.asarray(tr.psi_e), color=c, lw=1.1, label=mode)
-        z = t <= t_zoom
-        axes[2].plot(t[z], np.asarray(tr.tau_v)[z], color=c, lw=1.3, label=f"{mode} commanded")
-        axes[2].plot(t[z], np.asarray(tr.tau_v_act)[z], color=c, lw=1.0, ls="--")
-        axes[3].plot(t, np.asarray(tr.tau_v) - np.asarray(tr.tau_v_act), color=c, lw=1.1,
-                     label=mode)
-        if "f" in tr._fields:
-            axes[4].plot(t[z], np.asarray(tr.f)[z], color=c, lw=1.3, label=mode)
-    labels = [r"$y_e$ [m]", r"$\psi_e$ [rad]", r"$\tau_v$ [N]",
-              r"$\tau_v - \tau_{v,act}$ [N]", "f (29) [-]"]
-    for a, lab in zip(axes, labels):
-        a.set_ylabel(lab)
-        a.grid(alpha=0.3)
-        a.set_xlabel("t [s]")
-    axes[0].legend(fontsize=7, ncol=4)
-    axes[2].set_title(r"$\tau_v$ over the transition: commanded (solid), produced (dashed)",
-                      fontsize=9)
-    axes[3].set_title("sway force commanded but not produced", fontsize=9)
-    axes[2].legend(fontsize=7, ncol=2)
-    fig.suptitle(f"{len(trajs)} {what}{title}", fontsize=10)
-    fig.savefig(outdir / "compare_signals.png")
-    written.append(outdir / "compare_signals.png")
     return written

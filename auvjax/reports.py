@@ -11,7 +11,8 @@ import numpy as np
 from ._status import REASONS, STATUS
 from ._transition import switch_speed, transition_speeds
 
-__all__ = ["summarize", "compare_metrics", "markdown_table", "COMPARE_MODES", "ROWS"]
+__all__ = ["summarize", "compare_metrics", "markdown_table", "tail_window", "COMPARE_MODES",
+           "ROWS", "TAIL_WINDOW"]
 
 
 def _num(x) -> Optional[float]:
@@ -61,11 +62,14 @@ def summarize(solution, scenario, options=None) -> dict:
           after it (None if never) [s], ``fully_actuated_end`` = end of the purely
           fully-actuated stage f = 0 (= ``start``; None if the run never leaves it),
           and ``u_start``, ``u_end``, the threshold speeds of (29) [m/s]. Times are
-          found on the saved samples and refined by interpolating u.
+          found on the saved samples and refined by interpolating u. ``None`` for a
+          controller without the paper's transition factor f (its signals have no
+          ``f``), and then ``mode`` is None too.
         * ``max_abs_beta``: ``value`` [rad] and ``t`` [s].
         * ``max_abs_tau``: ``tau_u`` [N], ``tau_v`` [N], ``tau_r`` [N m].
         * ``max_dV2``: ``abs``, the largest step increase of V2 (13) (every RK4 step),
-          ``rel`` = abs / V2(0), and ``V2_0``.
+          ``rel`` = abs / V2(0), and ``V2_0`` (for another controller: its Lyapunov
+          function :attr:`auvjax.ControllerOutput.V`, 0 if it has none).
 
         Peaks are over the saved samples with t <= t_end (over every step if nothing
         was saved).
@@ -74,7 +78,11 @@ def summarize(solution, scenario, options=None) -> dict:
     t_end = _num(solution.t_end)
     fo = solution.final_output
     m = solution.metrics
-    mode = getattr(options, "mode", "transition") or "transition"
+    fe = fo if solution.final_errors is None else solution.final_errors
+    # the paper's transition (29) applies where the controller records f
+    traj = solution.trajectory
+    paper = "f" in traj._fields if traj is not None else hasattr(fo, "f")
+    mode = (getattr(options, "mode", "transition") or "transition") if paper else None
     u1 = float(np.asarray(scenario.transition.u1))
     u2 = float(np.asarray(scenario.transition.u2))
     k_u = float(np.asarray(scenario.gains.k_u))
@@ -89,18 +97,17 @@ def summarize(solution, scenario, options=None) -> dict:
         "reason": REASONS.get(status),
         "t_end": t_end,
         "mode": mode,
-        "final_errors": {k: _num(getattr(fo, k)) for k in ("x_e", "y_e", "psi_e")},
+        "final_errors": {k: _num(getattr(fe, k)) for k in ("x_e", "y_e", "psi_e")},
     }
     V2_0 = _num(m.V2_0)
     dV2 = _num(m.max_dV2)
     out["max_dV2"] = {"abs": dV2, "rel": (dV2 / V2_0) if (dV2 is not None and V2_0) else None,
                       "V2_0": V2_0}
 
-    traj = solution.trajectory
     out["samples"] = 0 if traj is None else int(np.shape(traj.t)[0])
     if traj is None:
         out["transition"] = {"start": None, "end": None, "fully_actuated_end": None,
-                             "u_start": u_lo, "u_end": u_hi}
+                             "u_start": u_lo, "u_end": u_hi} if paper else None
         out["max_abs_beta"] = {"value": _num(m.max_abs_beta), "t": None}
         out["max_abs_tau"] = {k: _num(getattr(m, f"max_abs_{k}")) for k in
                               ("tau_u", "tau_v", "tau_r")}
@@ -110,20 +117,26 @@ def summarize(solution, scenario, options=None) -> dict:
     keep = t <= (t_end if t_end is not None else np.inf) + 1e-9 * max(1.0, abs(t_end or 0.0))
     t = t[keep]
     a = {k: np.asarray(getattr(traj, k), dtype=float)[keep] for k in
-         ("u", "f", "beta", "tau_u", "tau_v", "tau_r")}
-    start = _first_time(t, a["u"], a["f"] > 0, u_lo)
-    end = None
-    if start is not None:
-        # search from the sample before the first f > 0, so that a jump straight to
-        # f = 1 (mode switch) is interpolated within the same bracket
-        j = max(int(np.flatnonzero(a["f"] > 0)[0]) - 1, 0)
-        end = _first_time(t[j:], a["u"][j:], a["f"][j:] >= 1, u_hi)
-    out["transition"] = {"start": start, "end": end, "fully_actuated_end": start,
-                         "u_start": u_lo, "u_end": u_hi}
+         ("u", "beta", "tau_u", "tau_v", "tau_r")}
+    out["transition"] = _transition(t, a["u"], np.asarray(traj.f, dtype=float)[keep],
+                                    u_lo, u_hi) if paper else None
     ib = int(np.argmax(np.abs(a["beta"])))
     out["max_abs_beta"] = {"value": _num(abs(a["beta"][ib])), "t": _num(t[ib])}
     out["max_abs_tau"] = {k: _num(np.max(np.abs(a[k]))) for k in ("tau_u", "tau_v", "tau_r")}
     return out
+
+
+def _transition(t, u, f, u_lo, u_hi) -> dict:
+    """The transition window of (29) on the samples ``t, u, f`` (see :func:`summarize`)."""
+    start = _first_time(t, u, f > 0, u_lo)
+    end = None
+    if start is not None:
+        # search from the sample before the first f > 0, so that a jump straight to
+        # f = 1 (mode switch) is interpolated within the same bracket
+        j = max(int(np.flatnonzero(f > 0)[0]) - 1, 0)
+        end = _first_time(t[j:], u[j:], f[j:] >= 1, u_hi)
+    return {"start": start, "end": end, "fully_actuated_end": start,
+            "u_start": u_lo, "u_end": u_hi}
 
 
 #: The modes compared, in table order.
@@ -145,11 +158,27 @@ ROWS = (
     ("effort_u", "effort int tau_u^2 [N^2 s]"),
     ("effort_v", "effort int tau_v^2 [N^2 s]"),
     ("effort_r", "effort int tau_r^2 [N^2 m^2 s]"),
+    ("tail_max_abs_y_e", "peak abs y_e, last min(100 s, T/3) [m]"),
+    ("max_abs_u", "peak abs u [m/s]"),
+    ("max_abs_tau_u", "peak abs tau_u commanded [N]"),
+    ("max_abs_tau_u_act", "peak abs tau_u produced [N]"),
+    ("max_abs_tau_r", "peak abs tau_r commanded [N m]"),
+    ("max_abs_tau_r_act", "peak abs tau_r produced [N m]"),
     ("max_abs_tau_v", "peak abs tau_v commanded [N]"),
     ("max_abs_tau_v_act", "peak abs tau_v produced [N]"),
     ("max_dtau_v", "max_dtau_v: max abs d tau_v / dt [N/s]"),
     ("unproduced_v", "unproduced sway int (tau_v - tau_v_act)^2 [N^2 s]"),
 )
+
+
+#: Length of the late window of :func:`compare_metrics` [s] (the last third of a run
+#: shorter than three times this).
+TAIL_WINDOW = 100.0
+
+
+def tail_window(horizon: float) -> float:
+    """The late window of a run of ``horizon`` seconds: its last ``min(100 s, T/3)``."""
+    return min(TAIL_WINDOW, horizon / 3.0)
 
 
 def _trapz(y, t):
@@ -168,9 +197,12 @@ def compare_metrics(sol, horizon: float) -> dict:
     last valid state. From the saved samples (every ``sim.save_every`` steps, up to
     ``t_end``, trapezoidal integrals): the tracking once the initial approach is over,
     ``late_*`` over ``t >= horizon / 3`` (the ISE of y_e and the peaks of |y_e|, |psi_e|;
-    the whole-run ISE is dominated by the initial offset), the peak produced
-    ``|tau_v_act|`` and ``unproduced_v``, the integral of ``(tau_v - tau_v_act)^2``: the
-    sway effort commanded but not delivered by the plant.
+    the whole-run ISE is dominated by the initial offset), ``tail_max_abs_y_e``, the peak
+    |y_e| over the last :func:`tail_window` ``= min(100 s, T/3)`` of the run (window
+    ``tail_window_s``), the peak ``|u|`` [m/s], the peaks of ``|tau_u|``, ``|tau_r|``
+    commanded and of ``|tau_u_act|``, ``|tau_v_act|``, ``|tau_r_act|`` produced, and
+    ``unproduced_v``, the integral of ``(tau_v - tau_v_act)^2``: the sway effort
+    commanded but not delivered by the plant.
 
     Args:
         sol: the :class:`auvjax.Solution` (with a trajectory).
@@ -187,8 +219,16 @@ def compare_metrics(sol, horizon: float) -> dict:
     keep = t <= (out["t_end"] if out["t_end"] is not None else np.inf) + 1e-9 * max(1.0, t[-1])
     t = t[keep]
     a = {k: np.asarray(getattr(tr, k), dtype=float)[keep]
-         for k in ("y_e", "psi_e", "tau_v", "tau_v_act")}
+         for k in ("y_e", "psi_e", "u", "tau_u", "tau_u_act", "tau_v", "tau_v_act", "tau_r",
+                   "tau_r_act")}
     late = t >= horizon / 3.0
+    window = tail_window(horizon)
+    tail = t >= horizon - window - 1e-9 * max(1.0, horizon)
+    out["tail_window_s"] = window
+    out["tail_max_abs_y_e"] = _num(np.max(np.abs(a["y_e"][tail]))) if tail.any() else None
+    out["max_abs_u"] = _num(np.max(np.abs(a["u"])))
+    for k in ("tau_u", "tau_u_act", "tau_r", "tau_r_act"):
+        out[f"max_abs_{k}"] = _num(np.max(np.abs(a[k])))
     for k in ("y_e", "psi_e"):
         out[f"late_peak_abs_{k}"] = _num(np.max(np.abs(a[k][late]))) if late.any() else None
     out["late_ise_y_e"] = _num(_trapz(a["y_e"][late] ** 2, t[late])) if late.any() else None

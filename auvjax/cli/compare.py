@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import argparse
 
+from ..config import controllers_from_config
+from ..controllers.registry import controller_names
 from ..jobs import compare_job
 from . import add_config_args, config_from_args
 
@@ -14,21 +16,32 @@ __all__ = ["register"]
 
 def _main(args) -> int:
     cfg = config_from_args(args)
-    compare_job(cfg, args.out, figures=not args.no_figures, name=args.scenario)
+    controllers = (None if args.controllers is None
+                   else controllers_from_config(cfg, args.controllers))
+    compare_job(cfg, args.out, figures=not args.no_figures, name=args.scenario,
+                controllers=controllers)
     return 0
 
 
 def register(subparsers) -> None:
     """Add ``compare`` to the ``auvjax`` command line."""
     p = subparsers.add_parser(
-        "compare", help="run the four controller modes on one plant condition",
-        description="Run the modes transition, switch, under and full on one scenario "
-        "and plant (see `auvjax scenarios`, and the [plant] keys of `auvjax simulate "
-        "--help`) and write DIR/compare.json, DIR/compare.md and overlaid figures.",
+        "compare", help="run the four controller modes (or several controllers) on one "
+        "plant condition",
+        description="Run the paper controller's modes transition, switch, under and full "
+        "(or, with --controllers, the named controllers) on one scenario and plant (see "
+        "`auvjax scenarios`, `auvjax controllers`, and the [plant] keys of `auvjax "
+        "simulate --help`) and write DIR/compare.json, DIR/compare.md and overlaid "
+        "figures.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_config_args(p)
     p.add_argument("--out", metavar="DIR", default="out/compare",
                    help="output directory (default: out/compare)")
+    p.add_argument("--controllers", metavar="A,B,...",
+                   help="compare these controllers instead of the paper's modes (any of "
+                   f"{', '.join(controller_names())}); the configured one "
+                   "([controller] type) runs with its [controller] keys, the others with "
+                   "their defaults")
     p.add_argument("--no-figures", action="store_true", help="do not write the figures")
     p.set_defaults(func=_main)

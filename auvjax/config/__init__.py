@@ -2,6 +2,7 @@
 
 from .build import build_path as build_path
 from .build import controller_from_config as controller_from_config
+from .build import controllers_from_config as controllers_from_config
 from .build import plant_errors as plant_errors
 from .build import plant_from_config as plant_from_config
 from .io import Config as Config

@@ -15,13 +15,13 @@ from .._state import State
 from .._transition import Transition
 from .._vehicle import TABLE1, VehicleParams
 from ..controllers.base import Controller
-from ..controllers.registry import build_controller
+from ..controllers.registry import CONTROLLERS, build_controller
 from ..controllers.paper_laws import Gains, Reference
 from ..plants.realistic import Current, LateralThruster, RealisticPlant, perturb_vehicle
 from .schema import SCHEMA
 
-__all__ = ["build_path", "build_scenario", "controller_from_config", "plant_from_config",
-           "plant_errors"]
+__all__ = ["build_path", "build_scenario", "controller_from_config", "controllers_from_config",
+           "plant_from_config", "plant_errors"]
 
 INF = math.inf
 
@@ -34,9 +34,39 @@ def controller_from_config(cfg) -> Controller:
     """The controller of a :class:`auvjax.Config`: ``[controller] type`` (default the
     paper's, in ``[sim] mode`` with ``[sim] derivatives``: ``PaperController`` exactly
     as before the registry) with the section's parameters
-    (:func:`auvjax.build_controller`; its default parameters are the configured ones)."""
+    (:func:`auvjax.build_controller`; its default parameters are the configured ones).
+
+    For another type, ``cfg.sim`` keeps the default mode and derivatives (they configure
+    only the paper's default controller of :func:`auvjax.simulate`) and the ``[sim]``
+    choices that apply to it (``mode`` for ``paper-current``) go to the controller."""
     sec = cfg.sections.get("controller") or {"type": "paper"}
-    return build_controller(sec, cfg.sim.mode, cfg.sim.derivatives)
+    sim = cfg.sections.get("sim") or {}
+    return build_controller(sec, sim.get("mode", cfg.sim.mode),
+                            sim.get("derivatives", cfg.sim.derivatives))
+
+
+def controllers_from_config(cfg, names) -> dict:
+    """``{name: Controller}`` for a comparison of the controllers ``names`` (a
+    comma-separated string or a sequence) on ``cfg``: the configured one
+    (``[controller] type``) with its ``[controller]`` keys (and ``[sim] mode``), the
+    others with their defaults. ``ConfigError`` naming ``--controllers`` for an unknown
+    or repeated name."""
+    if isinstance(names, str):
+        names = [n.strip() for n in names.split(",") if n.strip()]
+    names = list(names)
+    if not names:
+        raise ConfigError("--controllers: expected comma-separated names, e.g. "
+                          f"{','.join(CONTROLLERS)}")
+    out = {}
+    for n in names:
+        if n not in CONTROLLERS:
+            raise ConfigError(f"--controllers: unknown controller {n!r}; valid: "
+                              f"{', '.join(CONTROLLERS)}")
+        if n in out:
+            raise ConfigError(f"--controllers: {n!r} is named twice")
+        out[n] = (controller_from_config(cfg) if n == cfg["controller"]["type"]
+                  else build_controller({"type": n}))
+    return out
 
 
 def plant_errors(cfg) -> dict:
@@ -80,9 +110,13 @@ def build_scenario(sec: dict):
         abs_eps=sec["path"]["abs_eps"],
     )
     s = sec["sim"]
+    # sim.mode / sim.derivatives configure the default (paper) controller of the options;
+    # another controller that has them gets them itself (controller_from_config)
+    paper = sec.get("controller", {}).get("type", "paper") == "paper"
     sim = SimOptions(dt=s["dt"], horizon=s["horizon"], save_every=s["save_every"],
-                     mode=s["mode"], precision=s["precision"], max_error=s["max_error"],
-                     derivatives=s["derivatives"])
+                     mode=s["mode"] if paper else SimOptions.mode, precision=s["precision"],
+                     max_error=s["max_error"],
+                     derivatives=s["derivatives"] if paper else SimOptions.derivatives)
     try:
         check_scenario(scenario)
         _check_sim_without_x64(sim)

@@ -11,6 +11,7 @@ the references) come from the scenario: ``[vehicle]``, ``[gains]``, ``[transitio
 
 from __future__ import annotations
 
+import inspect
 import math
 from typing import Any, Callable, NamedTuple
 
@@ -18,7 +19,9 @@ from .._errors import ConfigError
 from .._options import SimOptions
 from .base import Controller
 from .configured import Configured
+from .ilos_pid import ILOSPIDController, ILOSPIDParams
 from .paper import PaperController
+from .paper_current import PaperCurrentController, PaperCurrentParams
 
 __all__ = ["ControllerSpec", "CONTROLLERS", "DEFAULT_CONTROLLER", "controller_names",
            "controller_spec", "controller_keys", "check_controller_section",
@@ -27,7 +30,7 @@ __all__ = ["ControllerSpec", "CONTROLLERS", "DEFAULT_CONTROLLER", "controller_na
 #: The controller of a configuration without ``[controller] type``.
 DEFAULT_CONTROLLER = "paper"
 
-# bounds of a [controller] key: "> 0", ">= 0" or "" (any finite number)
+# the bounds of a [controller] key: "> 0", ">= 0" or "" (any finite number)
 _BOUNDS = {"> 0": lambda v: v > 0, ">= 0": lambda v: v >= 0, "": lambda v: True}
 
 
@@ -37,32 +40,75 @@ class ControllerSpec(NamedTuple):
     Attributes:
         name: its ``[controller] type``.
         summary: one line for listings.
-        make: ``make(mode, derivatives) -> Controller`` (the ``[sim]`` mode and
-            derivatives, for the controllers that have the paper's transition; the
-            others ignore them).
-        params: the parameter NamedTuple class whose defaults the keys have (None if
-            the controller has no ``[controller]`` keys).
-        keys: ``{field: (bound, doc)}``: the ``[controller]`` keys, ``bound`` one of
-            ``"> 0"``, ``">= 0"``, ``""``.
+        make: ``make(mode, derivatives) -> Controller``, given the ``[sim]`` choices of
+            :attr:`choices` (the others are at their defaults).
+        params: the parameter NamedTuple class whose float fields with a default are
+            the ``[controller]`` keys (None: no keys).
+        bound: the bound every key must satisfy: ``"> 0"``, ``">= 0"`` or ``""``.
         reads: the other config sections its parameters come from (its model of the
-            vehicle, gains, references), for the listings.
-        paper_choices: whether ``sim.mode`` and ``sim.derivatives`` apply to it.
+            vehicle, gains, references); their fields are not ``[controller]`` keys.
+        choices: the ``[sim]`` static choices that apply to it (``mode``,
+            ``derivatives``); another one at a non-default value is refused.
+        exclude: float fields of ``params`` that come from the scenario (e.g. ``u_d``
+            from ``[reference]``), not ``[controller]`` keys.
+        docs: fallback documentation of keys that the params class docstring
+            (its ``Attributes:`` section, the first place looked) does not describe.
     """
 
     name: str
     summary: str
     make: Callable[[str, str], Controller]
     params: Any
-    keys: dict
+    bound: str
     reads: tuple
-    paper_choices: bool
+    choices: tuple = ()
+    exclude: tuple = ()
+    docs: dict = {}
+
+    @property
+    def keys(self) -> dict:
+        """``{key: doc}`` of this controller's ``[controller]`` keys, in field order."""
+        if self.params is None:
+            return {}
+        d, docs = self.params._field_defaults, _attribute_docs(self.params)
+        return {k: docs.get(k) or self.docs.get(k, f"see {self.params.__name__}")
+                for k in self.params._fields
+                if isinstance(d.get(k), (int, float)) and not isinstance(d.get(k), bool)
+                and k not in self.exclude}
 
     def defaults(self) -> dict:
         """``{key: default}`` of this controller's ``[controller]`` keys."""
-        if self.params is None:
-            return {}
-        d = self.params._field_defaults
+        d = self.params._field_defaults if self.params is not None else {}
         return {k: float(d[k]) for k in self.keys}
+
+
+def _attribute_docs(cls) -> dict:
+    """``{field: one line}`` from the ``Attributes:`` section of a Google-style
+    docstring (``name: text`` or ``a, b: text``, continuation lines indented deeper)."""
+    lines = inspect.cleandoc(cls.__doc__ or "").splitlines()
+    out, cur, indent, inside = {}, None, None, False
+    for line in lines:
+        if line.strip() == "Attributes:":
+            inside = True
+            continue
+        if not inside:
+            continue
+        if not line.strip():
+            cur = None
+            continue
+        ind = len(line) - len(line.lstrip())
+        if ind == 0:  # the section ended
+            break
+        head, sep, rest = line.strip().partition(": ")
+        names = [n.strip().strip("`") for n in head.split(",")]
+        if sep and (indent is None or ind <= indent) and all(n.isidentifier() for n in names):
+            indent, cur = ind, names
+            for n in names:
+                out[n] = rest.strip()
+        elif cur is not None:
+            for n in cur:
+                out[n] += " " + line.strip()
+    return out
 
 
 _PAPER_READS = ("vehicle", "gains", "transition", "reference")
@@ -73,7 +119,21 @@ CONTROLLERS: dict[str, ControllerSpec] = {
         summary="Xiang, Lapierre & Jouvencel (2015): LOS + Lyapunov/backstepping laws, "
         "smooth fully- to under-actuated transition (29)-(31); no current in its model",
         make=lambda mode, derivatives: PaperController(mode=mode, derivatives=derivatives),
-        params=None, keys={}, reads=_PAPER_READS, paper_choices=True),
+        params=None, bound="", reads=_PAPER_READS, choices=("mode", "derivatives")),
+    "paper-current": ControllerSpec(
+        name="paper-current",
+        summary="the paper's law with an estimate of an unknown current (velocity over "
+        "ground measured, I&I current estimator as controller state); gains from [gains]",
+        make=lambda mode, derivatives: PaperCurrentController(mode=mode),
+        params=PaperCurrentParams, bound="> 0", reads=_PAPER_READS, choices=("mode",)),
+    "ilos-pid": ControllerSpec(
+        name="ilos-pid",
+        summary="the standard baseline: integral LOS guidance (Borhaug, Pavlov & "
+        "Pettersen 2008), PID heading autopilot with a reference model (Fossen 2021), "
+        "PI surge speed; under-actuated (tau_v = 0)",
+        make=lambda mode, derivatives: ILOSPIDController(),
+        params=ILOSPIDParams, bound=">= 0", reads=("vehicle", "reference"),
+        exclude=("u_d",)),
 }
 
 
@@ -105,14 +165,12 @@ def controller_keys() -> dict:
     :data:`auvjax.SCHEMA` (a key shared by several controllers is listed once, with the
     first one's default)."""
     out = {}
-    for name, spec in CONTROLLERS.items():
+    for spec in CONTROLLERS.values():
         defaults = spec.defaults()
-        for key, (bound, doc) in spec.keys.items():
-            if key in out:
-                continue
-            owners = _owners(key)
-            cond = f", {bound}" if bound else ""
-            out[key] = (defaults[key], "float", f"{'/'.join(owners)}: {doc}{cond}")
+        for key, doc in spec.keys.items():
+            if key not in out:
+                cond = f", {spec.bound}" if spec.bound and spec.bound not in doc else ""
+                out[key] = (defaults[key], "float", f"{'/'.join(_owners(key))}: {doc}{cond}")
     return out
 
 
@@ -141,7 +199,8 @@ def check_controller_section(given: dict, sim: dict | None = None) -> dict:
             mine = ", ".join(spec.keys) or "none: its parameters come from " + _reads(spec)
             raise ConfigError(f"controller.{key} does not apply to controller.type = "
                               f"{name!r} ({where}; {name!r} keys: {mine})")
-    for key, (bound, _doc) in spec.keys.items():
+    bound = spec.bound
+    for key in spec.keys:
         v = given.get(key, defaults[key])
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise ConfigError(f"controller.{key}: expected a number, got {v!r} "
@@ -152,12 +211,12 @@ def check_controller_section(given: dict, sim: dict | None = None) -> dict:
         if not _BOUNDS[bound](v):
             raise ConfigError(f"controller.{key} must be {bound}, got {v!r}")
         out[key] = v
-    if sim is not None and not spec.paper_choices:
-        for k in ("mode", "derivatives"):
-            d = getattr(SimOptions, k)
-            if sim.get(k, d) != d:
-                raise ConfigError(f"sim.{k} = {sim[k]!r} applies to the paper's controllers "
-                                  f"only, not to controller.type = {name!r}")
+    for k in ("mode", "derivatives"):
+        d = getattr(SimOptions, k)
+        if sim is not None and k not in spec.choices and sim.get(k, d) != d:
+            users = [n for n, s_ in CONTROLLERS.items() if k in s_.choices]
+            raise ConfigError(f"sim.{k} = {sim[k]!r} does not apply to controller.type = "
+                              f"{name!r} (only to {', '.join(users)})")
     return out
 
 
@@ -180,13 +239,13 @@ def describe_controller(name: str) -> str:
     and documentation, and the sections it also reads (``auvjax controllers --show``)."""
     spec = controller_spec(name)
     lines = [f"{name}: {spec.summary}", "", "[controller]", f'  type = "{name}"']
+    keys = spec.keys
     for key, v in spec.defaults().items():
-        bound, doc = spec.keys[key]
-        lines.append(f"  {key} = {v!r}  # {doc}{', ' + bound if bound else ''}")
+        cond = f", {spec.bound}" if spec.bound and spec.bound not in keys[key] else ""
+        lines.append(f"  {key} = {v!r}  # {keys[key]}{cond}")
     lines += ["", f"also reads: {_reads(spec)}"]
-    if spec.paper_choices:
-        lines.append("static choices: sim.mode (transition|switch|under|full), "
-                     "sim.derivatives (analytic|autodiff)")
+    if spec.choices:
+        lines.append("static choices: " + ", ".join(f"sim.{c}" for c in spec.choices))
     return "\n".join(lines)
 
 

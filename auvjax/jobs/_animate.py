@@ -33,7 +33,7 @@ from .._vehicle import VehicleParams
 from ..animate import DEFAULT_FPS, DEFAULT_MAX_FRAMES, animate_runs, load_trajectory
 from ..batch import batch_trajectories
 from ..config import controller_from_config, load_config, plant_from_config
-from ._common import save_every_for
+from ._common import samples, save_every_for, trajectory_arrays
 
 __all__ = ["animate_job"]
 
@@ -81,8 +81,7 @@ def _from_montecarlo(spec, d: _FsPath, runs: int):
                                  plant=plant_from_config(cfg),
                                  controller=controller_from_config(cfg))
     labels = [f"run {i} {s}".rstrip() for i, s in enumerate(status)]
-    jax.block_until_ready(traj)
-    return [traj], cfg, labels
+    return [samples(trajectory_arrays(traj))], cfg, labels
 
 
 def animate_job(out, *, source=None, scenario=None, configs=(), overrides=(), runs: int = 8,
@@ -114,7 +113,7 @@ def animate_job(out, *, source=None, scenario=None, configs=(), overrides=(), ru
             opts = dataclasses.replace(opts, save_every=save_every_for(opts.n_steps, 600))
         sol = simulate(cfg.scenario, opts, plant=plant_from_config(cfg),
                        controller=controller_from_config(cfg))
-        trajs = [sol.trajectory]
+        trajs = [samples(trajectory_arrays(jax.device_get(sol.trajectory)))]
     info = animate_runs(trajs, cfg.scenario, out, fps=fps, every=every,
                         max_frames=max_frames, labels=labels)
     echo(f"wrote {info['path']}: {info['frames']} frames at {info['fps']} fps, "

@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
-__all__ = ["save_every_for"]
+from collections import namedtuple
+
+import numpy as np
+
+__all__ = ["save_every_for", "trajectory_arrays", "samples"]
 
 
 def save_every_for(n_steps: int, target: int) -> int:
@@ -12,3 +16,23 @@ def save_every_for(n_steps: int, target: int) -> int:
         if n_steps % se == 0:
             return se
     return n_steps
+
+
+def trajectory_arrays(traj) -> dict:
+    """``{name: NumPy array}`` of a trajectory record, nested NamedTuples (a
+    :class:`auvjax.BasicTrajectory`'s ``signals``) flattened as ``parent_field``; empty
+    ones dropped. What ``trajectory.npz`` holds."""
+    out = {}
+    for k, v in traj._asdict().items():
+        if hasattr(v, "_asdict"):
+            out.update({f"{k}_{kk}": vv for kk, vv in trajectory_arrays(v).items()})
+        elif isinstance(v, tuple) and not v:
+            continue
+        else:
+            out[k] = np.asarray(v)
+    return out
+
+
+def samples(arrays: dict):
+    """The arrays of :func:`trajectory_arrays` as one NamedTuple (what the figures read)."""
+    return namedtuple("Samples", list(arrays))(**arrays)

@@ -1,19 +1,24 @@
-"""The ``compare`` job: the four controller modes on one plant condition.
+"""The ``compare`` job: the four controller modes, or several controllers, on one plant
+condition.
 
-Runs ``transition`` (the paper's smooth blend (29)-(31)), ``switch`` (a hard switch of
-tau_v at ``u = sqrt(u1 u2)``), ``under`` (f = 1) and ``full`` (f = 0) on the scenario and
-plant of the configuration (``--scenario``, ``--config``, ``--set``) and writes, in
-``--out DIR``:
+By default it runs ``transition`` (the paper's smooth blend (29)-(31)), ``switch`` (a
+hard switch of tau_v at ``u = sqrt(u1 u2)``), ``under`` (f = 1) and ``full`` (f = 0); with
+``controllers`` (``auvjax compare --controllers paper,paper-current,ilos-pid``,
+:func:`auvjax.controllers_from_config`) it runs those controllers instead, keyed by name.
+Both on the scenario and plant of the configuration (``--scenario``, ``--config``,
+``--set``); it writes, in ``--out DIR``:
 
 ``compare.json``
-    ``{mode: metrics}`` for the four modes (:func:`auvjax.compare_metrics`; JSON-safe,
-    no NaN).
+    ``{mode or controller: metrics}`` (:func:`auvjax.compare_metrics`: the tracking
+    ISE, final and late-window errors, peak |u|, |tau_u|, |tau_v|, |tau_r| commanded
+    and produced, efforts; JSON-safe, no NaN).
 ``compare.md``
-    the table of those metrics, modes as columns, with the plant condition.
+    the table of those metrics, one column per run, with the plant condition.
 ``compare_path.png``, ``compare_signals.png``
-    the four runs overlaid: paths in the plane; y_e, psi_e, commanded (solid) and
-    produced (dashed) tau_v over the transition, and f against t. The hard switch's jump
-    of tau_v shows next to the smooth transition.
+    the runs overlaid: paths in the plane; for the modes, y_e, psi_e, commanded (solid)
+    and produced (dashed) tau_v over the transition, and f against t (the hard switch's
+    jump of tau_v shows next to the smooth transition); for controllers, y_e, psi_e,
+    u, and tau_u, tau_r commanded (solid) and produced (dashed).
 ``config.toml``
     the resolved configuration.
 
@@ -32,11 +37,13 @@ from pathlib import Path as _FsPath
 import jax
 import numpy as np
 
+from .._errors import ConfigError
 from .._options import SimOptions
 from .._simulate import simulate
 from ..config import SCHEMA, plant_from_config, to_toml
-from ..plots import write_compare_figures
-from ..reports import COMPARE_MODES, compare_metrics, markdown_table
+from ..controllers.registry import build_controller, controller_spec
+from ..plots_compare import write_compare_figures
+from ..reports import COMPARE_MODES, compare_metrics, markdown_table, tail_window
 
 __all__ = ["compare_job"]
 
@@ -47,13 +54,28 @@ def _plant_lines(cfg) -> list[str]:
     return on or ["nominal plant (the paper's perfect world: exact model, ideal actuators)"]
 
 
+def _modes_of(cfg, modes) -> dict:
+    """``{mode: controller}``: the configured controller (not the paper's) in each of
+    the paper's ``modes``; ``ConfigError`` if it has no such modes."""
+    sec = cfg["controller"]
+    if "mode" not in controller_spec(sec["type"]).choices:
+        raise ConfigError(f"compare without --controllers runs the paper's modes "
+                          f"({', '.join(modes)}), which controller.type = {sec['type']!r} "
+                          "does not have: name the controllers to compare with --controllers")
+    return {m: build_controller(sec, m) for m in modes}
+
+
 def compare_job(cfg, outdir=None, figures: bool = True, modes=COMPARE_MODES, echo=print,
                 name: str | None = None, controllers: dict | None = None) -> dict:
     """Run the paper controller's ``modes`` (or ``controllers``, ``{name: Controller}``)
-    on the scenario and plant of ``cfg``; write the outputs if ``outdir``.
+    on the scenario and plant of ``cfg``; write the outputs if ``outdir``. Without
+    ``controllers``, a configured ``paper-current`` runs in the ``modes`` too (another
+    controller without modes is refused: name the controllers).
 
     Returns ``{mode or name: metrics}`` (:func:`auvjax.compare_metrics`).
     """
+    if controllers is None and cfg["controller"]["type"] != "paper":
+        controllers = _modes_of(cfg, modes)
     if controllers is None:
         runs = {m: (dataclasses.replace(cfg.sim, mode=m), None) for m in modes}
     else:  # the options' mode configures only the default controller
@@ -86,15 +108,20 @@ def compare_job(cfg, outdir=None, figures: bool = True, modes=COMPARE_MODES, ech
         outdir = _FsPath(outdir)
         outdir.mkdir(parents=True, exist_ok=True)
         (outdir / "compare.json").write_text(json.dumps(results, indent=2, allow_nan=False) + "\n")
-        head = [f"# Controller modes compared{f' on scenario `{name}`' if name else ''}", "",
+        what = "Controller modes" if set(results) <= set(COMPARE_MODES) else "Controllers"
+        head = [f"# {what} compared{f' on scenario `{name}`' if name else ''}", "",
                 "Plant: " + ", ".join(_plant_lines(cfg)) + ".", "",
                 f"Horizon {cfg.sim.horizon:g} s, dt = {cfg.sim.dt:g} s, {cfg.sim.precision}; "
-                f"peaks and `unproduced` on samples every {se} steps, the rest every step.", ""]
+                f"peak |u|, the produced peaks and `unproduced` on samples every {se} "
+                "steps, the rest every step.", ""]
         notes = ["", "`max_dtau_v` is the largest |tau_v(t+dt) - tau_v(t)|/dt of the commanded "
                  "sway force over the run: the hard switch jumps there (and so does a "
                  "told failure, which forces f to 1), the smooth transition does not. "
                  "`unproduced` is the sway effort the plant did not deliver "
-                 "(speed-dependent thruster, saturation, failure).", ""]
+                 "(speed-dependent thruster, saturation, failure). `final abs y_e` is at "
+                 "the horizon, the `last min(100 s, T/3)` row the peak over the late "
+                 f"window (here the last {tail_window(cfg.sim.horizon):g} s); produced "
+                 "forces differ from the commanded ones where the plant saturates.", ""]
         (outdir / "compare.md").write_text("\n".join(head) + "\n" + table + "\n" + "\n".join(notes))
         (outdir / "config.toml").write_text(to_toml(cfg.sections))
         if figures:

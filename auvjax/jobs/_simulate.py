@@ -3,13 +3,17 @@
 Outputs in ``--out DIR`` (default ``out/simulate``):
 
 ``trajectory.npz``
-    every :class:`auvjax.Trajectory` field under its name (NumPy arrays, the run's
-    precision; samples every ``sim.save_every`` steps; after a divergence the samples
-    repeat the frozen last valid state, see ``t_end`` in the summary).
+    every field of the controller's trajectory record under its name (an
+    :class:`auvjax.Trajectory` for the paper's controller; nested signals as
+    ``signals_<name>``), NumPy arrays in the run's precision; samples every
+    ``sim.save_every`` steps; after a divergence the samples repeat the frozen last
+    valid state, see ``t_end`` in the summary.
 ``summary.json``
-    :func:`auvjax.summarize` of the run, plus ``wall_time_s`` and ``compile_time_s``.
+    :func:`auvjax.summarize` of the run, plus ``controller`` (its ``[controller] type``),
+    ``wall_time_s`` and ``compile_time_s``.
 ``figures/*.png``
-    the counterparts of the paper's Figs. 3-10 (:mod:`auvjax.plots`).
+    the counterparts of the paper's Figs. 3-10 (:mod:`auvjax.plots`); for another
+    controller, those its record has the signals of (path, errors, velocities, forces).
 ``config.toml``
     the resolved configuration; ``auvjax simulate --config DIR/config.toml`` reruns it.
 
@@ -34,6 +38,7 @@ from .._simulate import simulate
 from ..config import controller_from_config, plant_from_config, to_toml
 from ..plots import write_paper_figures
 from ..reports import summarize
+from ._common import samples, trajectory_arrays
 
 __all__ = ["simulate_job"]
 
@@ -52,14 +57,16 @@ def _report(summary: dict, outdir) -> str:
         f"final errors: x_e = {_fmt(fe['x_e'], ' m', '.3e')}, y_e = {_fmt(fe['y_e'], ' m', '.3e')}, "
         f"psi_e = {_fmt(fe['psi_e'], ' rad', '.3e')}",
         (f"transition 0 < f < 1: from {_fmt(tr['start'], ' s')} to {_fmt(tr['end'], ' s')} "
-         f"(u = {tr['u_start']:.4g} .. {tr['u_end']:.4g} m/s)") if summary["samples"] else
-        "transition window: not computed (no trajectory saved)",
+         f"(u = {tr['u_start']:.4g} .. {tr['u_end']:.4g} m/s)") if summary["samples"] and tr
+        else "transition window: not computed (no trajectory saved)" if tr else
+        f"controller: {summary.get('controller', '?')} (no transition factor f)",
         f"max |beta| = {_fmt(mb['value'], ' rad')}"
         + (f" at t = {_fmt(mb['t'], ' s')}" if mb["t"] is not None else ""),
         f"max |tau_u|, |tau_v|, |tau_r| = {_fmt(mt['tau_u'], ' N')}, {_fmt(mt['tau_v'], ' N')}, "
         f"{_fmt(mt['tau_r'], ' N m')}",
-        f"largest V2 step increase = {_fmt(dv['abs'], '', '.3e')} "
-        f"({_fmt(dv['rel'], ' of V2(0)', '.3e')})",
+        (f"largest V2 step increase = {_fmt(dv['abs'], '', '.3e')} "
+         f"({_fmt(dv['rel'], ' of V2(0)', '.3e')})") if dv["V2_0"] or tr else
+        "no Lyapunov function reported by the controller",
         f"outputs in {outdir}",
     ]
     return "\n".join(lines)
@@ -113,19 +120,20 @@ def simulate_job(cfg, outdir, figures: bool = True, echo=print) -> int:
 
     outdir.mkdir(parents=True, exist_ok=True)
     summary = summarize(sol, cfg.scenario, cfg.sim)
+    summary["controller"] = cfg["controller"]["type"]
     summary["wall_time_s"] = wall
     summary["compile_time_s"] = ct.seconds
     summary["precision"] = cfg.sim.precision
     written = []
     if sol.trajectory is not None:
-        arrays = {k: np.asarray(v) for k, v in sol.trajectory._asdict().items()}
+        arrays = trajectory_arrays(sol.trajectory)
         np.savez(outdir / "trajectory.npz", **arrays)
         written.append("trajectory.npz")
     (outdir / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
     (outdir / "config.toml").write_text(to_toml(cfg.sections))
     written += ["summary.json", "config.toml"]
     if figures and sol.trajectory is not None:
-        traj = type(sol.trajectory)(**arrays)
+        traj = samples(arrays)
         write_paper_figures(traj, cfg.scenario, outdir / "figures", summary)
         written.append("figures/")
     elif figures:
