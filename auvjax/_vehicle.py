@@ -7,7 +7,8 @@ from typing import NamedTuple
 import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["VehicleParams", "TABLE1", "kinematics", "body_accelerations", "hull_outline"]
+__all__ = ["VehicleParams", "TABLE1", "kinematics", "body_accelerations", "current_forces",
+           "hull_outline"]
 
 
 class VehicleParams(NamedTuple):
@@ -96,6 +97,24 @@ def body_accelerations(vp: VehicleParams, u, v, r, tau_u, tau_v, tau_r):
     v_dot = (tau_v - vp.m_u * u * r - vp.d_v(v) * v) / vp.m_v
     r_dot = (tau_r + vp.m_uv * u * v - vp.d_r(r) * r) / vp.m_r
     return u_dot, v_dot, r_dot
+
+
+def current_forces(vp: VehicleParams, u, v, r, u_c, v_c):
+    """The forces a constant irrotational current ``(u_c, v_c)`` (body frame, [m/s]) adds
+    to the model (2) written in the ground velocity ``(u, v, r)``: ``(Delta_u, Delta_v,
+    Delta_r)`` [N, N, N m].
+
+    With the current, the hydrodynamic terms act on ``nu_r = nu - nu_c`` and, for a
+    constant current, ``nu_dot = (2)(nu_r) + (r v_c, -r u_c, 0)`` (Fossen 2011 §10.3; the
+    form of :class:`auvjax.RealisticPlant`), which is (2) in ``nu`` under the force
+    ``tau + Delta`` with ``Delta = M [(2)(nu_r, 0) + (r v_c, -r u_c, 0) - (2)(nu, 0)]``,
+    ``M = diag(m_u, m_v, m_r)``. Exactly 0 for ``u_c = v_c = 0``.
+    """
+    zero = jnp.zeros_like(u)
+    a_r = body_accelerations(vp, u - u_c, v - v_c, r, zero, zero, zero)
+    a_0 = body_accelerations(vp, u, v, r, zero, zero, zero)
+    return (vp.m_u * (a_r[0] + r * v_c - a_0[0]), vp.m_v * (a_r[1] - r * u_c - a_0[1]),
+            vp.m_r * (a_r[2] - a_0[2]))
 
 
 def hull_outline(L):

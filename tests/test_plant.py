@@ -22,7 +22,8 @@ from auvjax.cli import main
 from auvjax.jobs import compare_job as compare
 
 INF = math.inf
-SHIPPED = ("paper", "paper-ku05", "circle", "lawnmower", "current", "model-error",
+SHIPPED = ("paper", "paper-ku05", "circle", "lawnmower", "current", "current-steady",
+           "current-strong", "model-error",
            "thruster-limited", "thruster-failure")
 _OPTS = aj.SimOptions(save_every=10, precision="float64")  # same program as paper_run
 T_FAIL = 5.0

@@ -31,7 +31,7 @@ from .._options import check_paper_choices
 from .._path import curvature_derivatives, path_point
 from .._state import State
 from .._transition import Transition, blend_factor
-from .._vehicle import VehicleParams, body_accelerations, kinematics
+from .._vehicle import VehicleParams, body_accelerations, current_forces, kinematics
 
 __all__ = [
     "Gains",
@@ -165,11 +165,21 @@ class _Signals(NamedTuple):
     tau_v: jnp.ndarray
     flow: State  # the nominal closed-loop vector field with r_dot = 0
     beta_dot: jnp.ndarray
+    tau_c: Any = None  # current_forces at the current estimate (None: no estimate)
 
 
-def _signals(q: State, cp: ControllerParams, path, mode: str, under=None) -> _Signals:
+def _signals(q: State, cp: ControllerParams, path, mode: str, under=None,
+             current=None) -> _Signals:
     """Errors (4), LOS (6), target speed (9), forces (16), (26), (29)-(31), and the
-    resulting nominal-model rates (1), (2) -- the state-only part of the controller."""
+    resulting nominal-model rates (1), (2) -- the state-only part of the controller.
+
+    ``current``: ``None`` (the paper's law), or an estimate ``(V_x, V_y)`` [m/s] of a
+    constant current in the inertial frame, taken as constant (certainty equivalence):
+    the model becomes (2) under ``tau + Delta`` (:func:`current_forces` at the estimate),
+    the commanded surge force cancels ``Delta_u`` and the sway force cancels the
+    fully-actuated share ``(1 - f) Delta_v``, so the closed loop is the paper's where
+    the sway thruster acts; the flow (and hence ``beta_dot``, the rates of (12)) is
+    that of the model with the current (``docs/currents.md``)."""
     vp, g, ref = cp.vehicle, cp.gains, cp.reference
     u, v, r = q.u, q.v, q.r
     geo = path_point(path, q.eta)
@@ -191,16 +201,26 @@ def _signals(q: State, cp: ControllerParams, path, mode: str, under=None) -> _Si
     # (29)-(31): blend, tau_v1 = 0
     f = blend_factor(u, cp.transition, g.k_u, mode, under)
     tau_v = (1.0 - f) * tau_v2
-    # the nominal closed loop: (1), (2) under these forces, r_dot left out
+    tau_c = None
     x_dot, y_dot, psi_dot = kinematics(q.psi, u, v, r)
-    u_dot, v_dot, _ = body_accelerations(vp, u, v, r, tau_u, tau_v, jnp.zeros_like(r))
+    if current is None:
+        # the nominal closed loop: (1), (2) under these forces, r_dot left out
+        u_dot, v_dot, _ = body_accelerations(vp, u, v, r, tau_u, tau_v, jnp.zeros_like(r))
+    else:
+        c, s = jnp.cos(q.psi), jnp.sin(q.psi)
+        u_c, v_c = current[0] * c + current[1] * s, -current[0] * s + current[1] * c
+        tau_c = current_forces(vp, u, v, r, u_c, v_c)
+        # the model's closed loop with the current: (2) under tau + Delta
+        u_dot, v_dot, _ = body_accelerations(vp, u, v, r, tau_u, tau_v + f * tau_c[1],
+                                             jnp.zeros_like(r))
+        tau_u, tau_v = tau_u - tau_c[0], tau_v - (1.0 - f) * tau_c[1]
     flow = State(x=x_dot, y=y_dot, psi=psi_dot, u=u_dot, v=v_dot, r=jnp.zeros_like(r), s=s_dot,
                  eta=s_dot / geo.sigma)
     # actual side-slip rate under the blended sway force (notes B2)
     beta_dot = (u * v_dot - v * u_dot) / (v_t * v_t)
     return _Signals(geo=geo, e=e, cos_e=cos_e, sin_e=sin_e, v_t=v_t, beta=beta, Delta=Delta,
                     psi_los=psi_los, s_dot=s_dot, tau_u=tau_u, tau_v2=tau_v2, f=f, tau_v=tau_v,
-                    flow=flow, beta_dot=beta_dot)
+                    flow=flow, beta_dot=beta_dot, tau_c=tau_c)
 
 
 def _r_d_law(sg: _Signals, psi_los_dot, k2):
@@ -223,16 +243,16 @@ def _los_at(path, k0, L, abs_eps, x, y, eta):
     return los_angle(y_e, look_ahead(p.c_c, k0, L, abs_eps))
 
 
-def yaw_reference(q: State, cp: ControllerParams, path, mode: str, under=None):
+def yaw_reference(q: State, cp: ControllerParams, path, mode: str, under=None, current=None):
     """The yaw-rate reference ``r_d`` (12) and target speed ``s_dot`` (9) at state q.
 
     Returns ``((r_d, s_dot), (signals, psi_los_dot))``. ``psi_los_dot`` inside (12) is
     the exact rate of (6) along the flow, by :func:`jax.jvp`; ``beta_dot`` is the
     actual one of the nominal model (2) under ``tau_u`` (16) and the blended ``tau_v``
-    (31) (notes B2).
+    (31) (notes B2). ``current``: as in :func:`control`.
     """
     g, vp = cp.gains, cp.vehicle
-    sg = _signals(q, cp, path, mode, under)
+    sg = _signals(q, cp, path, mode, under, current)
     psi_los_dot = jax.jvp(
         partial(_los_at, path, g.k0, vp.L, cp.abs_eps),
         (q.x, q.y, q.eta),
@@ -249,10 +269,10 @@ class _Rates(NamedTuple):
     a: jnp.ndarray  # dr_d/dr: r_d_dot = r_d_dot_0 + a r_dot
 
 
-def _rates_autodiff(q, cp, path, mode, under=None):
+def _rates_autodiff(q, cp, path, mode, under=None, current=None):
     """The rates by :func:`jax.linearize` of (12) along the flow: the definition."""
     (r_d, _), lin, (sg, psi_los_dot) = jax.linearize(
-        lambda q_: yaw_reference(q_, cp, path, mode, under), q, has_aux=True
+        lambda q_: yaw_reference(q_, cp, path, mode, under, current), q, has_aux=True
     )
     zero = jnp.zeros_like(q.r)
     e_r = State(x=zero, y=zero, psi=zero, u=zero, v=zero, r=jnp.ones_like(q.r), s=zero, eta=zero)
@@ -340,22 +360,27 @@ def _rates_analytic(q, cp, path, mode, under=None):
 
 
 def yaw_rates(q: State, cp: ControllerParams, path, mode: str = "transition",
-              derivatives: str = "analytic", under=None):
+              derivatives: str = "analytic", under=None, current=None):
     """The state-only signals of the laws and the rates of (12) at state ``q``.
 
     Returns ``(signals, rates)``: ``signals`` holds the errors (4) ``e``, ``psi_los`` (6),
     ``v_t``, ``beta`` and ``beta_dot``, ``s_dot`` (9), the forces (16), (26), (31), the
     path point ``geo`` and the nominal ``flow``; ``rates`` holds ``r_d`` (12),
     ``psi_los_dot``, ``s_ddot``, and ``r_d_dot_0``, ``a`` with
-    ``r_d_dot = r_d_dot_0 + a r_dot`` (notes A7). ``derivatives`` as in :func:`control`.
+    ``r_d_dot = r_d_dot_0 + a r_dot`` (notes A7). ``derivatives``, ``current`` as in :func:`control`.
     """
     check_paper_choices(mode, derivatives)
+    if current is not None:
+        if derivatives != "autodiff":
+            raise ValueError("sim.derivatives must be 'autodiff' with a current estimate: "
+                             "the analytic rates are those of the model without current")
+        return _rates_autodiff(q, cp, path, mode, under, current)
     rates = _rates_analytic if derivatives == "analytic" else _rates_autodiff
     return rates(q, cp, path, mode, under)
 
 
 def control(q: State, cp: ControllerParams, path, mode: str = "transition",
-            derivatives: str = "analytic", under=None) -> ControlOutput:
+            derivatives: str = "analytic", under=None, current=None) -> ControlOutput:
     """Evaluate the complete controller at state ``q``.
 
     Args:
@@ -370,13 +395,18 @@ def control(q: State, cp: ControllerParams, path, mode: str = "transition",
         under: optional boolean, may be traced: where true the controller runs
             under-actuated (f = 1, tau_v = 0) whatever ``mode`` says -- it has been
             told that the lateral thruster is lost. Equal to ``mode="under"`` there.
+        current: ``None`` (the paper's law) or an estimate ``(V_x, V_y)`` [m/s] of a
+            constant current (inertial frame), used as if exact: the forces cancel the
+            current's (:func:`current_forces`; of ``Delta_v`` the share ``1 - f``) and
+            the rates of (12) are those of the model with the current. Needs
+            ``derivatives="autodiff"``.
 
     Returns:
         A :class:`ControlOutput`. ``tau_r`` is (16) with the exact ``r_d_dot``: the
         affine loop ``r_d_dot = b + a r_dot``, ``r_dot = r_d_dot + c`` is solved as
         ``r_d_dot = (b + a c) / (1 - a)``.
     """
-    sg, rt = yaw_rates(q, cp, path, mode, derivatives, under)
+    sg, rt = yaw_rates(q, cp, path, mode, derivatives, under, current)
     vp, g, ref = cp.vehicle, cp.gains, cp.reference
     r_d = rt.r_d
     psi_tilde = sg.e.psi_e - sg.psi_los
@@ -385,6 +415,8 @@ def control(q: State, cp: ControllerParams, path, mode: str = "transition",
     # (14) and (16): yaw torque
     r_dot = r_d_dot + c
     tau_r = vp.m_r * r_dot - vp.m_uv * q.u * q.v + vp.d_r(q.r) * q.r
+    if sg.tau_c is not None:
+        tau_r = tau_r - sg.tau_c[2]
 
     x_e, y_e = sg.e.x_e, sg.e.y_e
     V1 = 0.5 * (x_e**2 + y_e**2 + psi_tilde**2)  # (7)
