@@ -2,7 +2,8 @@
 
 Writes ``OUT/runs.npz`` (sampled inputs, each run's plant Table 1, per-run metrics,
 status), ``OUT/summary.json`` (counts by status, percentiles of every metric over the
-finished runs, throughput, compile time, devices, precision, plant, peak RSS),
+finished runs, throughput, compile time, devices, precision, plant, the controller
+and its ``[controller] type``, peak RSS),
 ``OUT/config.toml`` (the resolved configuration, which ``auvjax animate --from OUT``
 reads) and ``OUT/figures/`` (spaghetti plot, start positions by status, metric CDFs).
 
@@ -48,8 +49,9 @@ def montecarlo_job(cfg, outdir, *, n=None, seed=None, chunk=None, precision="flo
 
     ``n``, ``seed``, ``chunk`` override the section's keys; ``precision`` is the
     batch's (default float32); ``controller`` any :class:`auvjax.Controller` (default:
-    the paper's in ``[sim] mode``). Returns the summary (:func:`auvjax.summarize_batch` plus
-    timings, peak RSS and examples of diverged runs).
+    the configured one, :func:`auvjax.controller_from_config`). Returns the summary
+    (:func:`auvjax.summarize_batch` plus timings, peak RSS and examples of diverged
+    runs).
     """
     t_start = time.perf_counter()
     mc = dict(cfg["montecarlo"])
@@ -113,6 +115,7 @@ def montecarlo_job(cfg, outdir, *, n=None, seed=None, chunk=None, precision="flo
     reasons = batch.reasons
     summary.update(
         seed=mc["seed"],
+        controller_type=cfg["controller"]["type"],
         montecarlo=mc,
         sample_s=sample_s,
         figures_s=fig_s,

@@ -1,0 +1,296 @@
+"""Controllers as a choice of the configuration: ``[controller] type``, its keys from TOML
+and ``--set``, ``auvjax controllers``, and ``simulate``/``montecarlo``/``compare``/
+``animate`` with each controller.
+
+Every run is 5 s (dt = 0.01 s, saved every 10 steps, float64, nominal plant), so the
+runs of one controller share one compiled program; bad input is refused before any
+compile.
+"""
+
+import contextlib
+import io
+import json
+import tomllib
+
+import jax
+import jax.monitoring
+import numpy as np
+import pytest
+
+import auvjax as aj
+from auvjax.cli import main
+from auvjax.controllers.ilos_pid import ILOSPIDController, ILOSPIDParams
+from auvjax.controllers.paper_current import PaperCurrentController, PaperCurrentParams
+
+HORIZON = 5.0
+SHORT = ["--set", f"sim.horizon={HORIZON}"]
+NAMES = ("paper", "paper-current", "ilos-pid")
+
+
+def _main(argv):
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = main(argv)
+    return rc, out.getvalue(), err.getvalue()
+
+
+@pytest.fixture
+def compiles():
+    """Counts XLA compiles while a test runs."""
+    n = []
+    listener = lambda event, duration, **kw: n.append(event) if event.endswith(  # noqa: E731
+        "backend_compile_duration") else None
+    jax.monitoring.register_event_duration_secs_listener(listener)
+    yield n
+    jax.monitoring.unregister_event_duration_listener(listener)
+
+
+# --- configuration -----------------------------------------------------------------
+
+def test_default_is_the_paper_controller_as_before():
+    cfg = aj.load_config()
+    assert cfg["controller"] == {"type": "paper"}
+    c = aj.controller_from_config(cfg)
+    assert type(c) is aj.PaperController and c == aj.PaperController.from_options(cfg.sim)
+    under = aj.load_config(overrides=["sim.mode=under", "sim.derivatives=autodiff"])
+    assert aj.controller_from_config(under) == aj.PaperController("under", "autodiff")
+    assert under.sim.mode == "under"  # the paper's options are untouched
+
+
+def test_type_selects_the_controller_and_its_sim_choices():
+    pc = aj.load_config(overrides=["controller.type=paper-current", "sim.mode=under"])
+    assert aj.controller_from_config(pc) == PaperCurrentController(mode="under")
+    # the options keep the default mode: they configure only the default controller
+    assert pc.sim.mode == aj.SimOptions.mode
+    il = aj.load_config(doc={"controller": {"type": "ilos-pid"}})
+    assert aj.controller_from_config(il) == ILOSPIDController()
+    assert il["controller"] == {"type": "ilos-pid", **{
+        k: float(v) for k, v in ILOSPIDParams._field_defaults.items()
+        if k in aj.CONTROLLERS["ilos-pid"].keys}}
+
+
+def test_keys_from_toml_and_set_reach_the_parameters(tmp_path):
+    f = tmp_path / "c.toml"
+    f.write_text('[controller]\ntype = "paper-current"\ngamma = 0.03\n')
+    cfg = aj.load_config(files=[f], overrides=["gains.k2=7.0"])
+    c = aj.controller_from_config(cfg)
+    p = c.default_params(cfg.scenario)
+    assert isinstance(p, PaperCurrentParams) and p.gamma == 0.03
+    assert p.paper.gains.k2 == 7.0  # the paper's gains stay in [gains]
+    cfg2 = aj.load_config(files=[f], overrides=["controller.gamma=0.05"])  # --set wins
+    assert aj.controller_from_config(cfg2).default_params(cfg2.scenario).gamma == 0.05
+    # explicit params still win over the configured defaults
+    assert aj.Configured(PaperCurrentController(), (("gamma", 0.5),)).default_params(
+        cfg.scenario).gamma == 0.5
+    # a key at its default leaves the registered controller unwrapped
+    same = aj.load_config(overrides=["controller.type=paper-current",
+                                     f"controller.gamma={PaperCurrentParams().gamma!r}"])
+    assert aj.controller_from_config(same) == PaperCurrentController()
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_resolved_config_round_trips(name):
+    cfg = aj.load_config(overrides=[f"controller.type={name}"])
+    text = aj.to_toml(cfg.sections)
+    doc = tomllib.loads(text)
+    assert set(doc["controller"]) == {"type", *aj.CONTROLLERS[name].keys}
+    again = aj.load_config(doc=doc)
+    assert again.sections == cfg.sections
+    assert aj.controller_from_config(again) == aj.controller_from_config(cfg)
+
+
+BAD = [
+    (["--set", "controller.type=pid9"], "controller.type"),
+    (["--set", "controller.type=ilos-pid", "--set", "controller.gamma=0.1"], "controller.gamma"),
+    (["--set", "controller.gamma=0.1"], "controller.gamma"),  # paper has no [controller] keys
+    (["--set", "controller.type=paper-current", "--set", "controller.gamma=-0.1"],
+     "controller.gamma"),
+    (["--set", "controller.type=ilos-pid", "--set", "controller.sigma=-1"], "controller.sigma"),
+    (["--set", "controller.type=ilos-pid", "--set", "controller.sigma=fast"], "controller.sigma"),
+    (["--set", "controller.nosuch=1"], "controller.nosuch"),
+    (["--set", "controller.type=ilos-pid", "--set", "sim.mode=under"], "sim.mode"),
+    (["--set", "controller.type=paper-current", "--set", "sim.derivatives=autodiff"],
+     "sim.derivatives"),
+]
+
+
+@pytest.mark.parametrize("argv,field", BAD, ids=[" ".join(a[1::2]) for a, _ in BAD])
+def test_bad_controller_input_refused(argv, field, tmp_path, compiles):
+    out = tmp_path / "out"
+    rc, _, err = _main(["simulate", *SHORT, *argv, "--out", str(out)])
+    lines = err.strip().splitlines()
+    assert rc == 2 and len(lines) == 1, err
+    assert lines[0].startswith("auvjax: error: ") and field in lines[0]
+    assert not out.exists() and not compiles
+
+
+def test_cross_controller_key_names_its_owner():
+    with pytest.raises(aj.ConfigError, match=r"controller\.gamma .*'paper-current'"):
+        aj.load_config(overrides=["controller.type=ilos-pid", "controller.gamma=0.1"])
+
+
+def test_bad_compare_controllers_refused(tmp_path, compiles):
+    for arg, field in (("paper,pid9", "pid9"), ("paper,paper", "twice"), (",", "--controllers")):
+        rc, _, err = _main(["compare", *SHORT, "--controllers", arg, "--out", str(tmp_path)])
+        assert rc == 2 and len(err.strip().splitlines()) == 1 and field in err, err
+    # without --controllers, compare runs the paper's modes: ilos-pid has none
+    rc, _, err = _main(["compare", *SHORT, "--set", "controller.type=ilos-pid",
+                        "--out", str(tmp_path)])
+    assert rc == 2 and "--controllers" in err
+    assert not compiles
+
+
+# --- auvjax controllers ------------------------------------------------------------
+
+def test_controllers_command_lists_every_parameter():
+    rc, out, _ = _main(["controllers"])
+    assert rc == 0
+    for name, params in (("paper-current", PaperCurrentParams), ("ilos-pid", ILOSPIDParams)):
+        assert name in out
+        for k in aj.CONTROLLERS[name].keys:
+            assert f"{k}={params._field_defaults[k]:g}" in out
+    assert "paper" in out and "[gains]" in out
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_controllers_show_prints_a_loadable_section(name):
+    rc, out, _ = _main(["controllers", "--show", name])
+    assert rc == 0
+    block = out.split("[controller]\n", 1)[1].split("\n\n", 1)[0]
+    doc = tomllib.loads("[controller]\n" + "\n".join(line.strip() for line in
+                                                     block.splitlines()))
+    cfg = aj.load_config(doc=doc)  # what it prints is a valid section at the defaults
+    assert cfg["controller"] == aj.load_config(overrides=[f"controller.type={name}"])["controller"]
+    for key, doc_line in aj.CONTROLLERS[name].keys.items():
+        assert key in doc["controller"] and doc_line.split()[0] in out
+    if name == "paper":
+        assert "k2 = 10.0" in out  # the gains it reads, with their defaults
+
+
+def test_controllers_show_unknown_name():
+    rc, _, err = _main(["controllers", "--show", "pid9"])
+    assert rc == 2 and "controller.type" in err and "ilos-pid" in err
+
+
+# --- the jobs with each controller -------------------------------------------------
+
+@pytest.fixture(scope="module")
+def compared(tmp_path_factory):
+    d = tmp_path_factory.mktemp("compare")
+    rc, out, err = _main(["compare", *SHORT, "--controllers", ",".join(NAMES),
+                          "--out", str(d)])
+    assert rc == 0, err
+    return d, json.loads((d / "compare.json").read_text())
+
+
+def test_compare_controllers_writes_the_metrics_per_controller(compared):
+    d, res = compared
+    assert list(res) == list(NAMES)
+    md = (d / "compare.md").read_text()
+    assert md.startswith("# Controllers compared") and all(f"`{n}`" in md for n in NAMES)
+    assert (d / "compare_path.png").stat().st_size > 0
+    assert (d / "compare_signals.png").stat().st_size > 0
+    new = ("max_abs_u", "max_abs_tau_u", "max_abs_tau_r", "max_abs_tau_u_act",
+           "max_abs_tau_r_act", "final_abs_y_e", "tail_max_abs_y_e")
+    for name in NAMES:
+        assert res[name]["status"] == "ok"
+        assert all(isinstance(res[name][k], float) for k in new)
+    # the tracking differs: three different laws ran
+    assert len({res[n]["ise_y_e"] for n in NAMES}) == 3
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_compare_metrics_come_from_the_run(compared, name):
+    _, res = compared
+    cfg = aj.load_config(overrides=[f"sim.horizon={HORIZON}"])
+    controller = aj.controllers_from_config(cfg, [name])[name]
+    sol = aj.simulate(cfg.scenario, cfg.sim, controller=controller)  # same program
+    tr = jax.tree.map(np.asarray, sol.trajectory)
+    r = res[name]
+    window = aj.tail_window(HORIZON)
+    assert window == pytest.approx(HORIZON / 3)
+    tail = tr.t >= HORIZON - window - 1e-9
+    assert r["tail_max_abs_y_e"] == pytest.approx(np.max(np.abs(tr.y_e[tail])), rel=1e-12)
+    assert r["final_abs_y_e"] == pytest.approx(abs(tr.y_e[-1]), rel=1e-9)
+    assert r["max_abs_u"] == pytest.approx(np.max(np.abs(tr.u)), rel=1e-12)
+    for k in ("tau_u", "tau_r", "tau_u_act", "tau_r_act"):
+        assert r[f"max_abs_{k}"] == pytest.approx(np.max(np.abs(getattr(tr, k))), rel=1e-12)
+    assert r["ise_y_e"] == pytest.approx(float(sol.metrics.ise_y_e), rel=1e-12)
+
+
+def test_compare_without_controllers_is_the_paper_modes(tmp_path):
+    cfg = aj.load_config(overrides=[f"sim.horizon={HORIZON}"])
+    res = aj.jobs.compare_job(cfg, None, figures=False, echo=lambda *_: None)
+    assert tuple(res) == aj.COMPARE_MODES
+
+
+@pytest.fixture(scope="module")
+def simulated(tmp_path_factory):
+    """``simulate`` of ilos-pid with a key set, and of paper-current, via the CLI."""
+    base = tmp_path_factory.mktemp("simulate")
+    runs = {}
+    for name, extra in (("ilos-pid", ["--set", "controller.type=ilos-pid",
+                                      "--set", "controller.Delta=6.0"]),
+                        ("paper-current", ["--set", "controller.type=paper-current"])):
+        d = base / name
+        rc, out, err = _main(["simulate", *SHORT, *extra, "--out", str(d)])
+        assert rc == 0, err
+        runs[name] = d
+    return runs
+
+
+@pytest.mark.parametrize("name", ["ilos-pid", "paper-current"])
+def test_simulate_any_controller_end_to_end(simulated, name):
+    d = simulated[name]
+    summary = json.loads((d / "summary.json").read_text())
+    assert summary["controller"] == name and summary["status"] == "ok"
+    assert summary["transition"] is None and summary["mode"] is None
+    with np.load(d / "trajectory.npz") as z:
+        a = {k: z[k] for k in z.files}
+    assert summary["final_errors"]["y_e"] == pytest.approx(a["y_e"][-1], rel=1e-10)
+    assert summary["max_abs_tau"]["tau_r"] == pytest.approx(np.max(np.abs(a["tau_r"])),
+                                                            rel=1e-12)
+    figs = {p.stem for p in (d / "figures").glob("*.png")}
+    assert {"fig04_path", "fig05_errors", "fig06_velocities", "fig09_controls"} <= figs
+    assert "fig03_transition" not in figs  # no transition factor f
+    assert tomllib.loads((d / "config.toml").read_text())["controller"]["type"] == name
+
+
+def test_set_controller_key_reaches_the_run(simulated):
+    with np.load(simulated["ilos-pid"] / "trajectory.npz") as z:
+        y_cli = z["y_e"]
+    cfg = aj.load_config(overrides=[f"sim.horizon={HORIZON}"])
+    params = ILOSPIDController().default_params(cfg.scenario)._replace(Delta=6.0)
+    ref = aj.simulate(cfg.scenario, cfg.sim, controller=ILOSPIDController(), params=params)
+    np.testing.assert_allclose(y_cli, np.asarray(ref.trajectory.y_e), rtol=0, atol=1e-12)
+    dflt = aj.simulate(cfg.scenario, cfg.sim, controller=ILOSPIDController(),
+                       params=params._replace(Delta=ILOSPIDParams().Delta))
+    assert np.max(np.abs(np.asarray(dflt.trajectory.y_e) - y_cli)) > 1e-6
+
+
+def test_animate_from_a_non_paper_run(simulated, tmp_path):
+    gif = tmp_path / "a.gif"
+    rc, out, err = _main(["animate", "--from", str(simulated["ilos-pid"]), "--out", str(gif),
+                          "--max-frames", "5"])
+    assert rc == 0, err
+    assert gif.stat().st_size > 0 and "5 frames" in out
+
+
+def test_montecarlo_with_a_non_paper_controller(tmp_path):
+    d = tmp_path / "mc"
+    rc, out, err = _main(["montecarlo", *SHORT, "--set", "controller.type=ilos-pid",
+                          "--set", "montecarlo.n_trajectories=2", "--n", "4",
+                          "--precision", "float64", "--no-progress", "--out", str(d)])
+    assert rc == 0, err
+    summary = json.loads((d / "summary.json").read_text())
+    assert "ILOSPIDController" in summary["controller"] and summary["controller_type"] == "ilos-pid"
+    assert (d / "figures" / "spaghetti.png").stat().st_size > 0
+    assert tomllib.loads((d / "config.toml").read_text())["controller"]["type"] == "ilos-pid"
+    # the batch ran the configured controller: run 0 matches a single simulation of it
+    with np.load(d / "runs.npz") as z:
+        ini = aj.State(**{f: float(z[f"initial_{f}"][0]) for f in aj.State._fields})
+        ise = float(z["metric_ise_y_e"][0])
+    cfg = aj.load_config(overrides=[f"sim.horizon={HORIZON}", "sim.save_every=none"])
+    sol = aj.simulate(cfg.scenario._replace(initial=ini), cfg.sim,
+                      controller=ILOSPIDController())
+    assert ise == pytest.approx(float(sol.metrics.ise_y_e), rel=1e-9)
