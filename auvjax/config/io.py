@@ -17,7 +17,7 @@ from typing import Any, Iterable
 from .._errors import ConfigError
 from .._scenarios import scenario_file
 from ..controllers.registry import CONTROLLERS, check_controller_section
-from .build import build_scenario
+from .build import build_scenario, controller_from_config
 from .schema import PATH_KEYS, SCHEMA, check_value, toml_value
 
 __all__ = ["Config", "load_config", "parse_override", "to_toml", "applicable_sections"]
@@ -123,7 +123,14 @@ def load_config(files: Iterable = (), overrides: Iterable[str] = (), doc: dict |
                                                       sections["sim"])
     sections = {k: sections[k] for k in SCHEMA}  # the schema's order
     scenario, sim = build_scenario(sections)
-    return Config(sections=sections, scenario=scenario, sim=sim)
+    cfg = Config(sections=sections, scenario=scenario, sim=sim)
+    if sections["controller"]["type"] != "paper":  # the paper's checks are the scenario's
+        controller = controller_from_config(cfg)
+        try:  # the controller's own bounds on its parameters, before anything is traced
+            controller.check(scenario, controller.default_params(scenario), sim)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
+    return cfg
 
 
 def applicable_sections(sections: dict) -> dict:

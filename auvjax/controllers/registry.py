@@ -30,9 +30,6 @@ __all__ = ["ControllerSpec", "CONTROLLERS", "DEFAULT_CONTROLLER", "controller_na
 #: The controller of a configuration without ``[controller] type``.
 DEFAULT_CONTROLLER = "paper"
 
-# the bounds of a [controller] key: "> 0", ">= 0" or "" (any finite number)
-_BOUNDS = {"> 0": lambda v: v > 0, ">= 0": lambda v: v >= 0, "": lambda v: True}
-
 
 class ControllerSpec(NamedTuple):
     """One controller of the registry.
@@ -44,7 +41,6 @@ class ControllerSpec(NamedTuple):
             :attr:`choices` (the others are at their defaults).
         params: the parameter NamedTuple class whose float fields with a default are
             the ``[controller]`` keys (None: no keys).
-        bound: the bound every key must satisfy: ``"> 0"``, ``">= 0"`` or ``""``.
         reads: the other config sections its parameters come from (its model of the
             vehicle, gains, references); their fields are not ``[controller]`` keys.
         choices: the ``[sim]`` static choices that apply to it (``mode``,
@@ -59,7 +55,6 @@ class ControllerSpec(NamedTuple):
     summary: str
     make: Callable[[str, str], Controller]
     params: Any
-    bound: str
     reads: tuple
     choices: tuple = ()
     exclude: tuple = ()
@@ -119,20 +114,20 @@ CONTROLLERS: dict[str, ControllerSpec] = {
         summary="Xiang, Lapierre & Jouvencel (2015): LOS + Lyapunov/backstepping laws, "
         "smooth fully- to under-actuated transition (29)-(31); no current in its model",
         make=lambda mode, derivatives: PaperController(mode=mode, derivatives=derivatives),
-        params=None, bound="", reads=_PAPER_READS, choices=("mode", "derivatives")),
+        params=None, reads=_PAPER_READS, choices=("mode", "derivatives")),
     "paper-current": ControllerSpec(
         name="paper-current",
         summary="the paper's law with an estimate of an unknown current (velocity over "
         "ground measured, I&I current estimator as controller state); gains from [gains]",
         make=lambda mode, derivatives: PaperCurrentController(mode=mode),
-        params=PaperCurrentParams, bound="> 0", reads=_PAPER_READS, choices=("mode",)),
+        params=PaperCurrentParams, reads=_PAPER_READS, choices=("mode",)),
     "ilos-pid": ControllerSpec(
         name="ilos-pid",
         summary="the standard baseline: integral LOS guidance (Borhaug, Pavlov & "
         "Pettersen 2008), PID heading autopilot with a reference model (Fossen 2021), "
         "PI surge speed; under-actuated (tau_v = 0)",
         make=lambda mode, derivatives: ILOSPIDController(),
-        params=ILOSPIDParams, bound=">= 0", reads=("vehicle", "reference"),
+        params=ILOSPIDParams, reads=("vehicle", "reference"),
         exclude=("u_d",)),
 }
 
@@ -169,8 +164,7 @@ def controller_keys() -> dict:
         defaults = spec.defaults()
         for key, doc in spec.keys.items():
             if key not in out:
-                cond = f", {spec.bound}" if spec.bound and spec.bound not in doc else ""
-                out[key] = (defaults[key], "float", f"{'/'.join(_owners(key))}: {doc}{cond}")
+                out[key] = (defaults[key], "float", f"{'/'.join(_owners(key))}: {doc}")
     return out
 
 
@@ -179,9 +173,11 @@ def check_controller_section(given: dict, sim: dict | None = None) -> dict:
     chosen type: ``{"type": name, key: value, ...}`` (defaults filled).
 
     ``ConfigError`` naming the key for an unknown type, a key that belongs to another
-    controller (or none), a value that is not a finite number or is out of bounds, and,
-    with ``sim`` (the validated ``[sim]`` section), a non-default ``sim.mode`` /
-    ``sim.derivatives`` next to a controller they do not apply to.
+    controller (or none), a value that is not a finite number, and, with ``sim`` (the
+    validated ``[sim]`` section), a non-default ``sim.mode`` / ``sim.derivatives`` next
+    to a controller they do not apply to. The bounds of the values (a negative gain)
+    are the controller's own :meth:`auvjax.Controller.check`, which
+    :func:`auvjax.load_config` calls on the built controller.
     """
     name = given.get("type", DEFAULT_CONTROLLER)
     if not isinstance(name, str):
@@ -199,7 +195,6 @@ def check_controller_section(given: dict, sim: dict | None = None) -> dict:
             mine = ", ".join(spec.keys) or "none: its parameters come from " + _reads(spec)
             raise ConfigError(f"controller.{key} does not apply to controller.type = "
                               f"{name!r} ({where}; {name!r} keys: {mine})")
-    bound = spec.bound
     for key in spec.keys:
         v = given.get(key, defaults[key])
         if isinstance(v, bool) or not isinstance(v, (int, float)):
@@ -208,8 +203,6 @@ def check_controller_section(given: dict, sim: dict | None = None) -> dict:
         v = float(v)
         if not math.isfinite(v):
             raise ConfigError(f"controller.{key} must be finite, got {v!r}")
-        if not _BOUNDS[bound](v):
-            raise ConfigError(f"controller.{key} must be {bound}, got {v!r}")
         out[key] = v
     for k in ("mode", "derivatives"):
         d = getattr(SimOptions, k)
@@ -241,8 +234,7 @@ def describe_controller(name: str) -> str:
     lines = [f"{name}: {spec.summary}", "", "[controller]", f'  type = "{name}"']
     keys = spec.keys
     for key, v in spec.defaults().items():
-        cond = f", {spec.bound}" if spec.bound and spec.bound not in keys[key] else ""
-        lines.append(f"  {key} = {v!r}  # {keys[key]}{cond}")
+        lines.append(f"  {key} = {v!r}  # {keys[key]}")
     lines += ["", f"also reads: {_reads(spec)}"]
     if spec.choices:
         lines.append("static choices: " + ", ".join(f"sim.{c}" for c in spec.choices))
