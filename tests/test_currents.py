@@ -1,0 +1,177 @@
+"""Controllers in an ocean current (issue 12): ``paper-current`` (the paper's law with an
+immersion-and-invariance current estimate) and ``ilos-pid`` (integral LOS + PID)."""
+
+import math
+
+import numpy as np
+import pytest
+
+import auvjax as aj
+from auvjax._vehicle import body_accelerations, current_forces
+from auvjax.controllers.ilos_pid import ILOSPIDController, heading_gains, surge_gains
+from auvjax.controllers.paper_current import PaperCurrentController
+
+#: weight of the estimation error in the augmented Lyapunov function (docs/currents.md)
+KAPPA = 1000.0
+#: one program per controller and plant for every paper-current run of this module
+OPTS = aj.SimOptions(horizon=20.0, save_every=10, precision="float64")
+
+
+def _scenario_and_plant(name):
+    cfg = aj.load_config(files=[aj.scenario_file(name)])
+    return cfg.scenario, aj.plant_from_config(cfg)
+
+
+@pytest.fixture(scope="module")
+def steady():
+    """paper-current in current-steady, 20 s, saved every 10 steps (and the plant)."""
+    sc, plant = _scenario_and_plant("current-steady")
+    sol = aj.simulate(sc, OPTS, plant=plant,
+                      controller=PaperCurrentController())
+    return sol, plant
+
+
+def _augmented(sol, plant):
+    """``V2 + KAPPA |V_c - V_c_hat|^2 / 2`` along the saved run, and the error term."""
+    tr, (vx, vy) = sol.trajectory, plant.current.velocity(0.0, 0.0, 0.0)
+    e2 = (np.asarray(tr.signals.V_x) - float(vx)) ** 2 + (np.asarray(tr.signals.V_y) - float(vy)) ** 2
+    return np.asarray(tr.V) + 0.5 * KAPPA * e2, e2
+
+
+# --- the model with a current -----------------------------------------------------------
+
+def test_current_forces_give_the_plant_in_a_constant_current():
+    """(2) under tau + current_forces equals RealisticPlant's equations of motion (an
+    independent form: (2) at the relative velocity plus the current's rates)."""
+    rng = np.random.default_rng(3)
+    vp = aj.VehicleParams()
+    cur = aj.Current(speed=0.6, direction=1.1)
+    plant = aj.RealisticPlant(vp, current=cur)
+    for _ in range(5):
+        u, v, r, psi = rng.uniform(0.1, 2.5), rng.uniform(-0.5, 0.5), rng.uniform(-0.4, 0.4), rng.uniform(-3, 3)
+        tau = tuple(rng.uniform(-300, 300, 3))
+        q = aj.State(x=3.0, y=-2.0, psi=psi, u=u, v=v, r=r, s=0.0, eta=0.0)
+        body, _, _ = plant.rhs(0.0, q, plant.init(q), tau)
+        u_c, v_c = cur.body(3.0, -2.0, psi, 0.0)
+        d = current_forces(vp, u, v, r, u_c, v_c)
+        want = body_accelerations(vp, u, v, r, *(t + d_i for t, d_i in zip(tau, d)))
+        np.testing.assert_allclose(np.asarray(body[3:]), np.asarray(want), rtol=1e-12, atol=1e-12)
+    assert all(float(x) == 0.0 for x in current_forces(vp, 1.3, 0.2, 0.1, 0.0, 0.0))
+
+
+# --- paper-current ----------------------------------------------------------------------
+
+def test_paper_current_without_current_is_the_paper():
+    """No current, the estimate starting at 0: the paper's run (its autodiff rates)."""
+    sc, opts = aj.paper_scenario(), OPTS
+    ref = aj.simulate(sc, opts, controller=aj.PaperController(derivatives="autodiff"))
+    sol = aj.simulate(sc, opts, controller=PaperCurrentController())
+    for a, b in zip(ref.final, sol.final):
+        assert abs(float(a) - float(b)) <= 1e-9
+    np.testing.assert_allclose(np.asarray(sol.trajectory.x), np.asarray(ref.trajectory.x),
+                               rtol=0, atol=1e-9)
+    assert float(np.max(np.abs(np.asarray(sol.trajectory.signals.V_y)))) < 1e-9
+    assert abs(float(ref.final.x) - float(sc.initial.x)) > 5.0  # the vehicle really moved
+
+
+def test_augmented_lyapunov_never_increases(steady):
+    sol, plant = steady
+    assert sol.status_name() == "ok"
+    Va, e2 = _augmented(sol, plant)
+    assert np.all(np.diff(Va) <= 1e-9 * Va[0])
+    assert Va[-1] < 0.5 * Va[0]
+    assert e2[0] == pytest.approx(0.3 ** 2) and e2[-1] < 1e-12 * e2[0]
+
+
+def test_augmented_lyapunov_near_the_path():
+    """Started near the path at 1 m/s, where the current matters: the paper's V2 rises,
+    paper-current's augmented function does not."""
+    sc, plant = _scenario_and_plant("current-steady")
+    sc = sc._replace(initial=sc.initial._replace(x=0.0, y=1.0, psi=0.5216183066368103, u=1.0))
+    opts = OPTS
+    paper = aj.simulate(sc, opts, plant=plant, controller=aj.PaperController(derivatives="autodiff"))
+    assert float(paper.metrics.max_dV2) > 1e-3 * float(paper.metrics.V2_0)
+    sol = aj.simulate(sc, opts, plant=plant, controller=PaperCurrentController())
+    Va, _ = _augmented(sol, plant)
+    assert np.all(np.diff(Va) <= 1e-9 * Va[0])
+
+
+def test_current_estimate_converges(steady):
+    sol, plant = steady
+    vx, vy = (float(c) for c in plant.current.velocity(0.0, 0.0, 0.0))
+    sg = sol.final_output
+    err = math.hypot(float(sg.V_x) - vx, float(sg.V_y) - vy)
+    assert err <= 0.01 * plant.current.speed
+    # the body-frame estimate is the rotated inertial one
+    psi = float(sol.final.psi)
+    assert float(sg.u_c) == pytest.approx(vx * math.cos(psi) + vy * math.sin(psi), abs=1e-9)
+
+
+# --- ilos-pid ---------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def line_runs():
+    """ILOS and plain LOS (sigma = 0) on a straight line in a 0.3 m/s cross current."""
+    sc = aj.paper_scenario()._replace(
+        path=aj.Line(0.0, 0.0, 0.0),
+        initial=aj.State(x=0.0, y=5.0, psi=0.0, u=1.0, v=0.0, r=0.0, s=0.0, eta=0.0))
+    plant = aj.RealisticPlant(sc.vehicle, current=aj.Current(speed=0.3, direction=math.pi / 2))
+    ctl = ILOSPIDController()
+    p = ctl.default_params(sc)
+    opts = aj.SimOptions(horizon=150.0, save_every=100, precision="float64")
+    return [aj.simulate(sc, opts, plant=plant, controller=ctl, params=p._replace(sigma=s))
+            for s in (p.sigma, 0.0)]
+
+
+def test_ilos_removes_the_steady_cross_track_error(line_runs):
+    ilos, los = line_runs
+    assert ilos.status_name() == los.status_name() == "ok"
+    assert abs(float(ilos.final_errors.y_e)) < 1e-4
+    assert abs(float(los.final_errors.y_e)) > 0.1  # plain LOS keeps an offset: not vacuous
+    y_int = np.asarray(ilos.trajectory.signals.state.y_int)
+    p = ILOSPIDController().default_params(aj.paper_scenario())
+    # bounded: the integral's heading offset stays below 45 degrees, and settles
+    assert np.max(np.abs(p.sigma * y_int / p.Delta)) < 1.0
+    assert abs(y_int[-1] - y_int[-10]) < 1e-3 * abs(y_int[-1])
+    assert np.max(np.abs(np.asarray(ilos.trajectory.tau_v))) == 0.0  # under-actuated
+
+
+def test_pole_placement_gives_the_designed_poles():
+    """Heading: the PD part puts the linearised loop's poles exactly at omega_n, zeta;
+    the integral (Fossen's K_i = omega_n K_p / 10) adds a slow stable pole near
+    omega_n / 10. Surge: the PI poles exactly at omega_u, zeta_u."""
+    p = ILOSPIDController().default_params(aj.paper_scenario())
+    vp = p.vehicle
+    K_p, K_d, K_i = heading_gains(p)
+    target = np.sort_complex(np.roots([1, 2 * p.zeta * p.omega_n, p.omega_n ** 2]))
+    np.testing.assert_allclose(np.sort_complex(np.roots([vp.m_r, -vp.N_r + K_d, K_p])), target,
+                               atol=1e-6 * p.omega_n)
+    poles = np.roots([vp.m_r, -vp.N_r + K_d, K_p, K_i])
+    assert np.all(poles.real < 0)
+    assert 0.67 < np.min(np.abs(poles)) / (p.omega_n / 10) < 1.5
+    K_pu, K_iu = surge_gains(p)
+    d_ul = -vp.X_u - 2 * vp.X_uu * p.u_d
+    np.testing.assert_allclose(np.sort_complex(np.roots([vp.m_u, d_ul + K_pu, K_iu])),
+                               np.sort_complex(np.roots([1, 2 * p.zeta_u * p.omega_u, p.omega_u ** 2])),
+                               atol=1e-6)
+
+
+# --- bad input --------------------------------------------------------------------------
+
+@pytest.mark.parametrize("ctl,key", [(PaperCurrentController(), "gamma"),
+                                     (ILOSPIDController(), "sigma"),
+                                     (ILOSPIDController(), "omega_n"),
+                                     (ILOSPIDController(), "Delta")])
+def test_negative_gains_are_refused(ctl, key):
+    sc = aj.paper_scenario()
+    params = ctl.default_params(sc)._replace(**{key: -1.0})
+    with pytest.raises(ValueError, match=rf"^controller\.{key} "):
+        aj.simulate(sc, aj.SimOptions(horizon=1.0), controller=ctl, params=params)
+
+
+def test_too_low_heading_bandwidth_is_refused():
+    ctl = ILOSPIDController()
+    params = ctl.default_params(aj.paper_scenario())._replace(omega_n=0.1)
+    with pytest.raises(ValueError, match=r"^controller\.omega_n = 0\.1 .*K_d"):
+        aj.simulate(aj.paper_scenario(), aj.SimOptions(horizon=1.0), controller=ctl,
+                    params=params)
