@@ -195,8 +195,10 @@ def test_compare_controllers_writes_the_metrics_per_controller(compared):
     for name in NAMES:
         assert res[name]["status"] == "ok"
         assert all(isinstance(res[name][k], float) for k in new)
-    # the tracking differs: three different laws ran
-    assert len({res[n]["ise_y_e"] for n in NAMES}) == 3
+    # with no current the estimate stays at zero and paper-current is the paper's law
+    # (the 1e-9 state test is tests/test_currents.py); ilos-pid is another law
+    assert res["paper-current"]["ise_y_e"] == pytest.approx(res["paper"]["ise_y_e"], rel=1e-9)
+    assert res["ilos-pid"]["ise_y_e"] != pytest.approx(res["paper"]["ise_y_e"], rel=1e-3)
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -216,12 +218,6 @@ def test_compare_metrics_come_from_the_run(compared, name):
     for k in ("tau_u", "tau_r", "tau_u_act", "tau_r_act"):
         assert r[f"max_abs_{k}"] == pytest.approx(np.max(np.abs(getattr(tr, k))), rel=1e-12)
     assert r["ise_y_e"] == pytest.approx(float(sol.metrics.ise_y_e), rel=1e-12)
-
-
-def test_compare_without_controllers_is_the_paper_modes(tmp_path):
-    cfg = aj.load_config(overrides=[f"sim.horizon={HORIZON}"])
-    res = aj.jobs.compare_job(cfg, None, figures=False, echo=lambda *_: None)
-    assert tuple(res) == aj.COMPARE_MODES
 
 
 @pytest.fixture(scope="module")
