@@ -15,7 +15,7 @@ from .._state import State
 from .._transition import Transition
 from .._vehicle import TABLE1, VehicleParams
 from ..controllers.base import Controller
-from ..controllers.registry import CONTROLLERS, build_controller
+from ..controllers.registry import CONTROLLERS, DEFAULT_CONTROLLER, build_controller
 from ..controllers.paper_laws import Gains, Reference
 from ..plants.realistic import Current, LateralThruster, RealisticPlant, perturb_vehicle
 from .schema import SCHEMA
@@ -39,7 +39,7 @@ def controller_from_config(cfg) -> Controller:
     For another type, ``cfg.sim`` keeps the default mode and derivatives (they configure
     only the paper's default controller of :func:`auvjax.simulate`) and the ``[sim]``
     choices that apply to it (``mode`` for ``paper-current``) go to the controller."""
-    sec = cfg.sections.get("controller") or {"type": "paper"}
+    sec = cfg.sections.get("controller") or {"type": DEFAULT_CONTROLLER}
     sim = cfg.sections.get("sim") or {}
     return build_controller(sec, sim.get("mode", cfg.sim.mode),
                             sim.get("derivatives", cfg.sim.derivatives))
@@ -112,7 +112,7 @@ def build_scenario(sec: dict):
     s = sec["sim"]
     # sim.mode / sim.derivatives configure the default (paper) controller of the options;
     # another controller that has them gets them itself (controller_from_config)
-    paper = sec.get("controller", {}).get("type", "paper") == "paper"
+    paper = sec.get("controller", {}).get("type", DEFAULT_CONTROLLER) == DEFAULT_CONTROLLER
     sim = SimOptions(dt=s["dt"], horizon=s["horizon"], save_every=s["save_every"],
                      mode=s["mode"] if paper else SimOptions.mode, precision=s["precision"],
                      max_error=s["max_error"],

@@ -16,7 +16,7 @@ from typing import Any, Iterable
 
 from .._errors import ConfigError
 from .._scenarios import scenario_file
-from ..controllers.registry import CONTROLLERS, check_controller_section
+from ..controllers.registry import CONTROLLERS, DEFAULT_CONTROLLER, check_controller_section
 from .build import build_scenario, controller_from_config
 from .schema import PATH_KEYS, SCHEMA, check_value, toml_value
 
@@ -124,7 +124,7 @@ def load_config(files: Iterable = (), overrides: Iterable[str] = (), doc: dict |
     sections = {k: sections[k] for k in SCHEMA}  # the schema's order
     scenario, sim = build_scenario(sections)
     cfg = Config(sections=sections, scenario=scenario, sim=sim)
-    if sections["controller"]["type"] != "paper":  # the paper's checks are the scenario's
+    if sections["controller"]["type"] != DEFAULT_CONTROLLER:  # the paper's: the scenario's
         controller = controller_from_config(cfg)
         try:  # the controller's own bounds on its parameters, before anything is traced
             controller.check(scenario, controller.default_params(scenario), sim)

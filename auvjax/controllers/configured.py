@@ -7,7 +7,8 @@ NamedTuple and replaces top-level fields of its default parameters; everything e
 part of the (static, hashable) controller, every caller that asks the controller for
 its defaults -- :func:`auvjax.simulate`, :func:`auvjax.run_batch`, the tuner's starting
 point -- sees the configured numbers; parameters passed explicitly (``params=``) still
-win, so gradients and ``vmap`` over them work as for any controller.
+win, so gradients and ``vmap`` over them work as for any controller. The values are
+static: each new value compiles a new program (to sweep a value, pass ``params``).
 """
 
 from __future__ import annotations

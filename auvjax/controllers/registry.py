@@ -47,8 +47,9 @@ class ControllerSpec(NamedTuple):
             ``derivatives``); another one at a non-default value is refused.
         exclude: float fields of ``params`` that come from the scenario (e.g. ``u_d``
             from ``[reference]``), not ``[controller]`` keys.
-        docs: fallback documentation of keys that the params class docstring
-            (its ``Attributes:`` section, the first place looked) does not describe.
+
+    The documentation of a key is the line of its field in the ``Attributes:`` section
+    of the params class docstring (the one place it is written).
     """
 
     name: str
@@ -58,7 +59,6 @@ class ControllerSpec(NamedTuple):
     reads: tuple
     choices: tuple = ()
     exclude: tuple = ()
-    docs: dict = {}
 
     @property
     def keys(self) -> dict:
@@ -66,7 +66,7 @@ class ControllerSpec(NamedTuple):
         if self.params is None:
             return {}
         d, docs = self.params._field_defaults, _attribute_docs(self.params)
-        return {k: docs.get(k) or self.docs.get(k, f"see {self.params.__name__}")
+        return {k: docs.get(k) or f"see {self.params.__name__}"
                 for k in self.params._fields
                 if isinstance(d.get(k), (int, float)) and not isinstance(d.get(k), bool)
                 and k not in self.exclude}

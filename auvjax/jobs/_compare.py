@@ -41,7 +41,7 @@ from .._errors import ConfigError
 from .._options import SimOptions
 from .._simulate import simulate
 from ..config import SCHEMA, plant_from_config, to_toml
-from ..controllers.registry import build_controller, controller_spec
+from ..controllers.registry import DEFAULT_CONTROLLER, build_controller, controller_spec
 from ..plots_compare import write_compare_figures
 from ..reports import COMPARE_MODES, compare_metrics, markdown_table, tail_window
 
@@ -74,7 +74,7 @@ def compare_job(cfg, outdir=None, figures: bool = True, modes=COMPARE_MODES, ech
 
     Returns ``{mode or name: metrics}`` (:func:`auvjax.compare_metrics`).
     """
-    if controllers is None and cfg["controller"]["type"] != "paper":
+    if controllers is None and cfg["controller"]["type"] != DEFAULT_CONTROLLER:
         controllers = _modes_of(cfg, modes)
     if controllers is None:
         runs = {m: (dataclasses.replace(cfg.sim, mode=m), None) for m in modes}
