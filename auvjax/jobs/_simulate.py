@@ -24,6 +24,7 @@ Returns the exit status of ``auvjax simulate``: 0 for a run that reached the hor
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 import time
@@ -119,7 +120,8 @@ def simulate_job(cfg, outdir, figures: bool = True, echo=print) -> int:
         print(f"auvjax: warning: {w.message}", file=sys.stderr)
 
     outdir.mkdir(parents=True, exist_ok=True)
-    summary = summarize(sol, cfg.scenario, cfg.sim)
+    # the [sim] mode, also where it configures the controller rather than the options
+    summary = summarize(sol, cfg.scenario, dataclasses.replace(cfg.sim, mode=cfg["sim"]["mode"]))
     summary["controller"] = cfg["controller"]["type"]
     summary["wall_time_s"] = wall
     summary["compile_time_s"] = ct.seconds
