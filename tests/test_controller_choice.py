@@ -220,6 +220,44 @@ def test_compare_metrics_come_from_the_run(compared, name):
     assert r["ise_y_e"] == pytest.approx(float(sol.metrics.ise_y_e), rel=1e-12)
 
 
+def _solution(t, y_e, u, t_end=None):
+    """A Solution of NumPy arrays (no simulation): a BasicTrajectory with ``y_e``, ``u``
+    given, tau_u = 10 u, tau_r = -y_e, produced forces half the commanded ones."""
+    z = np.zeros_like(t)
+    tr = aj.BasicTrajectory(**{**{k: z for k in aj.BasicTrajectory._fields}, "signals": ()})
+    tr = tr._replace(t=t, y_e=y_e, u=u, tau_u=10 * u, tau_r=-y_e, tau_u_act=5 * u,
+                     tau_r_act=-0.5 * y_e)
+    m = aj.Metrics(**{k: np.float64(0.0) for k in aj.Metrics._fields})
+    fe = aj.FrenetErrors(x_e=np.float64(0.0), y_e=np.float64(y_e[-1]), psi_e=np.float64(0.0))
+    return aj.Solution(tr, None, (), np.int32(0), np.float64(t[-1] if t_end is None else t_end),
+                       m, fe)
+
+
+@pytest.mark.parametrize("T", [300.0, 150.0, 600.0])
+def test_late_window_metric_on_a_known_signal(T):
+    # y_e = exp(-t/10) (the approach, large before the window) + a bump of 0.5 m 10 s
+    # before the window + a bump of 0.3 m in its middle: the window's peak is the second
+    # bump's, far above the final value
+    t = np.linspace(0.0, T, int(T * 10) + 1)
+    window = min(100.0, T / 3.0)
+    tp = T - window / 2
+    bump = lambda c, a: a * np.exp(-(((t - c) / 2.5) ** 2))  # noqa: E731
+    y_e = np.exp(-t / 10.0) + bump(T - window - 10.0, 0.5) + bump(tp, 0.3)
+    u = 2.0 - np.exp(-t)
+    r = aj.compare_metrics(_solution(t, y_e, u), T)
+    assert r["tail_window_s"] == window == aj.tail_window(T)
+    assert r["tail_max_abs_y_e"] == pytest.approx(0.3 + np.exp(-tp / 10.0), rel=1e-9)
+    assert r["tail_max_abs_y_e"] > 10 * abs(y_e[-1])
+    assert r["final_abs_y_e"] == pytest.approx(abs(y_e[-1]), rel=1e-15)
+    assert r["max_abs_u"] == pytest.approx(u[-1], rel=1e-12)
+    assert r["max_abs_tau_u"] == pytest.approx(10 * u[-1], rel=1e-12)
+    assert r["max_abs_tau_u_act"] == pytest.approx(5 * u[-1], rel=1e-12)
+    assert r["max_abs_tau_r"] == pytest.approx(1.0, rel=1e-12)  # y_e(0) = 1
+    assert r["max_abs_tau_r_act"] == pytest.approx(0.5, rel=1e-12)
+    # a run that stopped before the window has no late-window value
+    assert aj.compare_metrics(_solution(t, y_e, u, t_end=T / 2), T)["tail_max_abs_y_e"] is None
+
+
 @pytest.fixture(scope="module")
 def simulated(tmp_path_factory):
     """``simulate`` of ilos-pid with a key set, and of paper-current, via the CLI."""
