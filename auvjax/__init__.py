@@ -84,19 +84,30 @@ from .config import SCHEMA as SCHEMA
 from .config import Config as Config
 from .config import applicable_sections as applicable_sections
 from .config import controller_from_config as controller_from_config
+from .config import controllers_from_config as controllers_from_config
 from .config import describe_schema as describe_schema
 from .config import load_config as load_config
 from .config import plant_errors as plant_errors
 from .config import plant_from_config as plant_from_config
 from .config import to_toml as to_toml
+from .controllers import CONTROLLERS as CONTROLLERS
+from .controllers import DEFAULT_CONTROLLER as DEFAULT_CONTROLLER
 from .controllers import BasicTrajectory as BasicTrajectory
+from .controllers import Configured as Configured
 from .controllers import Controller as Controller
 from .controllers import ControllerOutput as ControllerOutput
 from .controllers import ControllerParams as ControllerParams
+from .controllers import ControllerSpec as ControllerSpec
 from .controllers import ControlOutput as ControlOutput
 from .controllers import Gains as Gains
 from .controllers import PaperController as PaperController
 from .controllers import Reference as Reference
+from .controllers import build_controller as build_controller
+from .controllers import check_controller_section as check_controller_section
+from .controllers import controller_names as controller_names
+from .controllers import controller_spec as controller_spec
+from .controllers import describe_controller as describe_controller
+from .controllers import describe_controllers as describe_controllers
 from .controllers import Trajectory as Trajectory
 from .controllers import check_stiffness as check_stiffness
 from .controllers import control as control
@@ -118,6 +129,7 @@ from .plants import saturate as saturate
 from .reports import COMPARE_MODES as COMPARE_MODES
 from .reports import compare_metrics as compare_metrics
 from .reports import markdown_table as markdown_table
+from .reports import tail_window as tail_window
 from .reports import summarize as summarize
 
 __version__ = "0.1.0"

@@ -23,7 +23,7 @@ from ._cache import CACHE_HELP, enable_compile_cache
 from ..config.io import load_config
 from ..jobs._signals import interrupt_message, interrupt_status, sigterm_as_interrupt
 
-COMMANDS = ("simulate", "montecarlo", "tune", "compare", "scenarios", "animate")
+COMMANDS = ("simulate", "montecarlo", "tune", "compare", "scenarios", "controllers", "animate")
 
 
 def add_config_args(parser: argparse.ArgumentParser, scenario: bool = True) -> None:

@@ -2,7 +2,8 @@
 
 Writes ``OUT/runs.npz`` (sampled inputs, each run's plant Table 1, per-run metrics,
 status), ``OUT/summary.json`` (counts by status, percentiles of every metric over the
-finished runs, throughput, compile time, devices, precision, plant, peak RSS),
+finished runs, throughput, compile time, devices, precision, plant, the controller
+and its ``[controller] type``, peak RSS),
 ``OUT/config.toml`` (the resolved configuration, which ``auvjax animate --from OUT``
 reads) and ``OUT/figures/`` (spaghetti plot, start positions by status, metric CDFs).
 
@@ -66,8 +67,9 @@ def montecarlo_job(cfg, outdir, *, n=None, seed=None, chunk=None, precision=None
     ``n``, ``seed``, ``chunk`` override the section's keys; ``precision`` is the
     batch's (:func:`batch_precision`: default ``sim.precision`` if the configuration
     sets it, else float32); ``controller`` any :class:`auvjax.Controller` (default:
-    the paper's in ``[sim] mode``). Returns the summary (:func:`auvjax.summarize_batch` plus
-    timings, peak RSS and examples of diverged runs).
+    the configured one, :func:`auvjax.controller_from_config`). Returns the summary
+    (:func:`auvjax.summarize_batch` plus timings, peak RSS and examples of diverged
+    runs).
 
     Each completed chunk of runs is saved at once to ``outdir/chunks/``
     (:class:`auvjax.batch.ChunkStore`, removed when the outputs are written);
@@ -144,6 +146,7 @@ def montecarlo_job(cfg, outdir, *, n=None, seed=None, chunk=None, precision=None
     reasons = batch.reasons
     summary.update(
         seed=mc["seed"],
+        controller_type=cfg["controller"]["type"],
         montecarlo=mc,
         sample_s=sample_s,
         figures_s=fig_s,
