@@ -46,7 +46,8 @@ from jax.sharding import PartitionSpec as P
 from auvjax import (SCHEMA, STATUS, SimOptions, cast, check_controller, default_controller,
                     plant_context, plant_of_run, run_dtype, shard_runs, simulate)
 
-from ._sampling import Batch
+from ._objective import check_objective, objective, run_weights
+from ._sampling import Batch, apply_draw
 
 __all__ = ["CostWeights", "CostAux", "CostModel", "run_cost"]
 
@@ -94,6 +95,8 @@ class CostAux(NamedTuple):
     ise_psi_e: Any
     diverged: Any  # fraction of the batch
     bad_grad: Any  # number of converged runs whose gradient was not finite (grad only)
+    cvar: Any = None  # CVaR_alpha of the penalised J_i (tuning._objective)
+    objective: Any = None  # what the tuner minimises: J (mean) or J + cvar
 
 
 def run_cost(m, w: CostWeights):
@@ -108,21 +111,28 @@ def _all_finite(tree):
     return jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(tree)]))
 
 
-def _summary(t: RunTerms, w: CostWeights, bad_grad) -> CostAux:
+def _summary(t: RunTerms, w: CostWeights, bad_grad, obj=("mean", 0.1)) -> CostAux:
+    """Batch summary; ``obj = (objective, cvar_alpha)`` (:mod:`tuning._objective`)."""
     ok = t.ok.astype(t.J.dtype)
     n = t.J.shape[0]
     n_ok = jnp.sum(ok)
     mean_ok = lambda x: jnp.sum(jnp.where(t.ok, x, 0.0)) / jnp.maximum(n_ok, 1.0)
     J = jnp.sum(jnp.where(t.ok, t.J, w.penalty)) / n
+    Jpen = jnp.where(t.ok, t.J, w.penalty)
+    cv = objective(Jpen, "cvar", obj[1]) - jnp.mean(Jpen)
     return CostAux(J=J, tracking=mean_ok(t.tracking), effort=mean_ok(t.effort),
                    ise_x_e=mean_ok(t.ise_x_e), ise_y_e=mean_ok(t.ise_y_e),
-                   ise_psi_e=mean_ok(t.ise_psi_e), diverged=1.0 - n_ok / n, bad_grad=bad_grad)
+                   ise_psi_e=mean_ok(t.ise_psi_e), diverged=1.0 - n_ok / n, bad_grad=bad_grad,
+                   cvar=cv, objective=J if obj[0] == "mean" else J + cv)
 
 
-def _run(theta, ini, veh, ctx, weights, space, options, controller) -> RunTerms:
+def _run(theta, ini, veh, pl, ctx, weights, space, options, controller) -> RunTerms:
     base, template, errors = ctx
     sc = space.apply(theta, base)._replace(initial=ini)
-    sol = simulate(sc, options, plant=plant_of_run(template, errors, veh), controller=controller)
+    plant = plant_of_run(template, errors, veh)
+    if pl is not None:  # the run's drawn current, limits, lateral thruster
+        plant = apply_draw(plant, pl)
+    sol = simulate(sc, options, plant=plant, controller=controller)
     J, tr, ef = run_cost(sol.metrics, weights)
     m = sol.metrics
     return RunTerms(J=J, tracking=tr, effort=ef, ise_x_e=m.ise_x_e, ise_y_e=m.ise_y_e,
@@ -133,21 +143,30 @@ def _run(theta, ini, veh, ctx, weights, space, options, controller) -> RunTerms:
 def _per_run_terms(theta, batch, ctx, weights, *, space, options, controller) -> RunTerms:
     f = partial(_run, ctx=ctx, weights=weights, space=space, options=options,
                 controller=controller)
-    return jax.vmap(f, in_axes=(None, 0, 0))(theta, batch.initial, batch.vehicle)
+    return jax.vmap(f, in_axes=(None, 0, 0, 0))(theta, batch.initial, batch.vehicle,
+                                                batch.plant)
+
+
+def _population_terms(thetas, batch, ctx, weights, *, space, options, controller) -> RunTerms:
+    """Per-run terms of ``P*B`` runs: run ``j`` has its own θ (``thetas`` leading axis
+    ``P*B``): a population of ``P`` candidates on one batch of ``B``, flattened."""
+    f = partial(_run, ctx=ctx, weights=weights, space=space, options=options,
+                controller=controller)
+    return jax.vmap(f)(thetas, batch.initial, batch.vehicle, batch.plant)
 
 
 def _per_run_grads(theta, batch, ctx, weights, *, space, options, controller, mode):
     """``(∇_θ J_i, RunTerms)`` of every run of ``batch``."""
 
-    def one(th, ini, veh):
-        t = _run(th, ini, veh, ctx, weights, space, options, controller)
+    def one(th, ini, veh, pl):
+        t = _run(th, ini, veh, pl, ctx, weights, space, options, controller)
         return t.J, t
 
     # forward: one tangent per tuned parameter, memory flat in the horizon;
     # reverse: one cotangent, the scan's steps rematerialised (SimOptions.checkpoint).
     d = jax.jacfwd if mode == "forward" else jax.grad
-    return jax.vmap(d(one, has_aux=True), in_axes=(None, 0, 0))(
-        theta, batch.initial, batch.vehicle)
+    return jax.vmap(d(one, has_aux=True), in_axes=(None, 0, 0, 0))(
+        theta, batch.initial, batch.vehicle, batch.plant)
 
 
 def _sharded(fn, devices: tuple):
@@ -162,32 +181,62 @@ def _sharded(fn, devices: tuple):
     return shard_runs(fn, devices, (P(), P("batch"), P(), P()))[0]
 
 
-def _mean_grad(grads, t: RunTerms):
-    """Batch-mean gradient over the converged runs with a finite gradient (module
-    docstring), and the number of converged runs whose gradient was not finite."""
+def _mean_grad(grads, t: RunTerms, weights=None, obj=("mean", 0.1)):
+    """Gradient of the objective over the converged runs with a finite gradient (module
+    docstring), and the number of converged runs whose gradient was not finite.
+
+    ``mean``: the batch mean; ``cvar``: ``Σ_i w_i ∇J_i`` with ``w_i = ∂(mean + CVaR)/∂J_i``
+    at the penalised costs (:func:`tuning._objective.run_weights`)."""
     fin = jax.vmap(_all_finite)(grads)
     use = t.ok & fin
     n = t.J.shape[0]
-    g = jax.tree.map(lambda gi: jnp.sum(jnp.where(use, gi, 0.0), axis=0) / n, grads)
-    return g, jnp.sum(t.ok & ~fin).astype(jnp.int32)
+    bad = jnp.sum(t.ok & ~fin).astype(jnp.int32)
+    if obj[0] == "mean":
+        g = jax.tree.map(lambda gi: jnp.sum(jnp.where(use, gi, 0.0), axis=0) / n, grads)
+        return g, bad
+    w = run_weights(jnp.where(t.ok, t.J, weights.penalty), *obj)
+    bw = lambda gi: w.reshape((n,) + (1,) * (gi.ndim - 1))  # noqa: E731
+    g = jax.tree.map(lambda gi: jnp.sum(jnp.where(use.reshape(bw(gi).shape), bw(gi) * gi,
+                                                  0.0), axis=0), grads)
+    return g, bad
 
 
 @lru_cache(maxsize=32)
-def _programs(space, options, controller, mode, devices: tuple):
-    """The compiled ``terms``, ``value`` and ``value_and_grad`` of one configuration."""
+def _programs(space, options, controller, mode, devices: tuple, obj=("mean", 0.1)):
+    """The compiled ``terms``, ``value``, ``value_and_grad`` and ``population`` of one
+    configuration."""
     static = dict(space=space, options=options, controller=controller)
     terms = _sharded(partial(_per_run_terms, **static), devices)
     grads = _sharded(partial(_per_run_grads, mode=mode, **static), devices)
+    pop_terms = _population_sharded(partial(_population_terms, **static), devices)
 
     def value(theta, batch, ctx, weights):
-        return _summary(terms(theta, batch, ctx, weights), weights, jnp.int32(0))
+        return _summary(terms(theta, batch, ctx, weights), weights, jnp.int32(0), obj)
 
     def value_and_grad(theta, batch, ctx, weights):
         gi, t = grads(theta, batch, ctx, weights)
-        g, bad = _mean_grad(gi, t)
-        return _summary(t, weights, bad), g, t
+        g, bad = _mean_grad(gi, t, weights, obj)
+        return _summary(t, weights, bad, obj), g, t
 
-    return jax.jit(terms), jax.jit(value), jax.jit(value_and_grad)
+    def population(thetas, batch, ctx, weights):
+        # P candidates x B runs as one flat batch of P*B runs, split over the devices
+        P_ = jax.tree.leaves(thetas)[0].shape[0]
+        B = jax.tree.leaves(batch.initial)[0].shape[0]
+        rep_t = jax.tree.map(lambda a: jnp.repeat(a, B, axis=0), thetas)
+        rep_b = jax.tree.map(lambda a: jnp.tile(a, (P_,) + (1,) * (a.ndim - 1)), batch)
+        t = pop_terms(rep_t, rep_b, ctx, weights)
+        t = jax.tree.map(lambda a: a.reshape((P_, B) + a.shape[1:]), t)
+        return jax.vmap(lambda tt: _summary(tt, weights, jnp.int32(0), obj))(t)
+
+    return jax.jit(terms), jax.jit(value), jax.jit(value_and_grad), jax.jit(population)
+
+
+def _population_sharded(fn, devices: tuple):
+    """``fn(thetas, runs, ctx, weights)`` with the runs (and their θ) split over
+    ``devices``; the caller picks a device count that divides ``P*B``."""
+    if len(devices) == 1:
+        return fn
+    return shard_runs(fn, devices, (P("batch"), P("batch"), P(), P()))[0]
 
 
 #: Gradient modes: ``forward`` (``jax.jacfwd``, cost ~ number of tuned parameters,
@@ -225,9 +274,11 @@ class CostModel:
 
     def __init__(self, base, space, options: SimOptions, weights: CostWeights,
                  gradient: str = "forward", devices=None, plant=None, plant_errors=None,
-                 controller=None):
+                 controller=None, objective: str = "mean", cvar_alpha: float = 0.1):
         import dataclasses
 
+        check_objective(objective, cvar_alpha)
+        self.obj = (objective, float(cvar_alpha))
         if gradient not in GRADIENTS:
             raise ValueError(f"tuning.gradient must be one of {', '.join(GRADIENTS)}; "
                              f"got {gradient!r}")
@@ -249,11 +300,19 @@ class CostModel:
         self._ctx = (cast(base, dtype), template, errors)
         self._weights = cast(self.weights, dtype)
 
-    def _programs(self, batch: Batch):
-        n = jax.tree.leaves(batch.initial)[0].shape[0]
+    def _programs(self, batch: Batch, n_runs=None):
+        n = jax.tree.leaves(batch.initial)[0].shape[0] if n_runs is None else n_runs
         k = max(d for d in range(1, len(self.devices) + 1) if n % d == 0)
         return _programs(self.space, self.options, self.controller, self.gradient,
-                         self.devices[:k])
+                         self.devices[:k], self.obj)
+
+    def population_value(self, thetas, batch: Batch) -> CostAux:
+        """:class:`CostAux` of each of ``P`` candidates (``thetas``: a dict like θ with
+        leading axis ``P``) on the same ``batch``: one vmapped batch of ``P*B`` runs,
+        split over the devices (forward only)."""
+        P_ = jax.tree.leaves(thetas)[0].shape[0]
+        n = jax.tree.leaves(batch.initial)[0].shape[0]
+        return self._programs(batch, P_ * n)[3](thetas, batch, self._ctx, self._weights)
 
     def value(self, theta, batch: Batch) -> CostAux:
         """:class:`CostAux` of θ on ``batch`` (forward only)."""
@@ -278,8 +337,9 @@ class CostModel:
         the horizon with final ``|x_e|, |y_e| < converge_tol`` [m]) and counts by status.
         """
         t = jax.tree.map(np.asarray, self.run_terms(theta, batch))
-        aux = _summary(jax.tree.map(jnp.asarray, t), self.weights, jnp.int32(0))
+        aux = _summary(jax.tree.map(jnp.asarray, t), self.weights, jnp.int32(0), self.obj)
         out = {k: float(v) for k, v in aux._asdict().items() if k != "bad_grad"}
+        out["cvar_alpha"] = self.obj[1]
         conv = t.ok & (np.abs(t.final_x_e) < converge_tol) & (np.abs(t.final_y_e) < converge_tol)
         out["converged"] = float(np.mean(conv))
         out["n"] = int(t.J.shape[0])

@@ -161,6 +161,17 @@ SCHEMA: dict[str, dict[str, tuple[Any, str, str]]] = {
         **{f"rel_{k}": (0.0, "float", f"plant: +-relative uncertainty of {k}; the larger of "
                         "this and rel_all applies")
            for k in TABLE1},
+        # per-run plant draws around [plant] (the tuner's minibatches and held-out set)
+        "rel_current_speed": (0.0, "float", "plant: current speed plant.current_speed "
+                              "(1 + this w), w ~ U[-1, 1], in [0, 1]"),
+        "current_direction_spread": (0.0, "float", "plant: current direction "
+                                     "plant.current_direction + U[-this, this] [rad], in [0, pi]"),
+        "rel_lateral_u_half": (0.0, "float", "plant: lateral thruster u_half (1 + this w) "
+                               "(an ideal thruster stays ideal), in [0, 1)"),
+        "rel_lateral_eta_min": (0.0, "float", "plant: lateral thruster eta_min (1 + this w), "
+                                "clipped to [0, 1], in [0, 1)"),
+        "rel_tau_max": (0.0, "float", "plant: each thrust limit tau_*_max (1 + this w) "
+                        "(unlimited stays unlimited), in [0, 1)"),
         "converge_tol": (0.1, "float", "a run that reaches the horizon is converged if the "
                          "final |x_e| and |y_e| are below this [m], else not_converged"),
         "n_trajectories": (20, "int", "runs (the first ones) re-run with saved trajectories "
@@ -195,6 +206,13 @@ SCHEMA: dict[str, dict[str, tuple[Any, str, str]]] = {
         "checkpoint_every": (10, "int", "write DIR/checkpoint every this many steps, >= 1"),
         "tune": (",".join(Gains._fields), "str",
                  "comma-separated names to tune among k0..k5, k_u, u1, u2, L"),
+        "objective": ("mean", "choice:mean|cvar", "mean: the batch mean of J_i; cvar: the "
+                      "mean plus CVaR_alpha, the mean of the worst alpha fraction of runs"),
+        "cvar_alpha": (0.1, "float", "objective = cvar: the tail fraction alpha, in (0, 1]"),
+        "method": ("adam", "choice:adam|cmaes|random", "adam: the gradient; cmaes: CMA-ES "
+                   "(the cma package, extra auvjax[cmaes]); random: Gaussian random search"),
+        "popsize": (16, "int", "cmaes/random: candidates per iteration (one vmapped batch), >= 2"),
+        "sigma": (0.3, "float", "cmaes/random: initial step (std) on the log-parameters, > 0"),
     },
 }
 
