@@ -41,6 +41,17 @@ from ._path import curvature_derivatives as curvature_derivatives
 from ._path import eta_from_s as eta_from_s
 from ._path import path_point as path_point
 from ._scenario import Scenario as Scenario
+from ._schedule import SCHEDULABLE as SCHEDULABLE
+from ._schedule import GainSchedule as GainSchedule
+from ._schedule import increments_from_shape as increments_from_shape
+from ._schedule import pchip as pchip
+from ._schedule import schedule_from_values as schedule_from_values
+from ._schedule import schedule_values as schedule_values
+from ._schedule import scheduled_gains as scheduled_gains
+from ._schedule import shape_from_increments as shape_from_increments
+from ._schedule import shape_knots as shape_knots
+from ._schedule import sine_shape as sine_shape
+from ._schedule import spline_factor as spline_factor
 from ._scenario import paper_initial_state as paper_initial_state
 from ._scenario import paper_scenario as paper_scenario
 from ._scenarios import list_scenarios as list_scenarios
@@ -96,6 +107,7 @@ from .controllers import Reference as Reference
 from .controllers import Trajectory as Trajectory
 from .controllers import check_stiffness as check_stiffness
 from .controllers import control as control
+from .controllers import gains_at as gains_at
 from .controllers import f_beta as f_beta
 from .controllers import stiffness_limit as stiffness_limit
 from .controllers import tau_v_full as tau_v_full

@@ -31,6 +31,8 @@ class Scenario(NamedTuple):
         initial: the initial :class:`State` (``eta`` consistent with ``s``).
         path: the path to follow (Table 2's polynomial by default).
         abs_eps: smoothing of ``|c_c|`` in (6), 0 = the paper's law (notes B4).
+        schedule: None (constant gains), or a speed schedule of some of k0-k5
+            (:class:`auvjax.GainSchedule`, relative to ``gains``).
     """
 
     vehicle: VehicleParams = VehicleParams()
@@ -40,12 +42,13 @@ class Scenario(NamedTuple):
     initial: State = paper_initial_state()
     path: Any = Polynomial()
     abs_eps: float = 0.0
+    schedule: Any = None
 
     def controller(self) -> ControllerParams:
         """The :class:`ControllerParams` of this scenario."""
         return ControllerParams(vehicle=self.vehicle, gains=self.gains,
                                 transition=self.transition, reference=self.reference,
-                                abs_eps=self.abs_eps)
+                                abs_eps=self.abs_eps, schedule=self.schedule)
 
 
 def paper_scenario() -> Scenario:

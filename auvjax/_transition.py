@@ -1,14 +1,18 @@
-"""The transition factor (29) and controller modes that use it in the blend (31)."""
+"""The transition factor (29) and controller modes that use it in the blend (31).
+
+The factor is the paper's sine (29), or a monotone C^1 spline when
+``Transition.shape`` holds its knot values (:mod:`auvjax._schedule`)."""
 
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import jax.numpy as jnp
 
 from ._numerics import sat
 from ._partials import by_partials
+from ._schedule import spline_factor
 
 __all__ = ["Transition", "MODES", "transition_factor", "blend_factor", "switch_speed",
            "transition_speeds"]
@@ -21,10 +25,15 @@ MODES = ("transition", "under", "full", "switch")
 
 
 class Transition(NamedTuple):
-    """Surge-speed thresholds of (28)-(29) [m/s]. Defaults: Sec. 4.3 (notes C1)."""
+    """Surge-speed thresholds of (28)-(29) [m/s]. Defaults: Sec. 4.3 (notes C1).
+
+    ``shape``: None (the paper's sine (29)) or the values of f at uniform knots on
+    [u1, u2], increasing from 0 to 1 (a spline transition, :mod:`auvjax._schedule`;
+    k_u is then unused)."""
 
     u1: float = 0.5
     u2: float = 1.5
+    shape: Any = None
 
 
 @by_partials
@@ -63,7 +72,7 @@ def blend_factor(u, tr: Transition, k_u, mode: str, under=None):
     controller has been told that its lateral thruster is lost (``RealisticPlant.told``).
     """
     if mode == "transition":
-        f = transition_factor(u, tr, k_u)
+        f = transition_factor(u, tr, k_u) if tr.shape is None else spline_factor(u, tr)
     elif mode == "under":
         return jnp.ones_like(u)
     elif mode == "full":

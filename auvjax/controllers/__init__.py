@@ -12,6 +12,7 @@ from .paper_laws import ControllerParams as ControllerParams
 from .paper_laws import Gains as Gains
 from .paper_laws import Reference as Reference
 from .paper_laws import control as control
+from .paper_laws import gains_at as gains_at
 from .paper_laws import f_beta as f_beta
 from .paper_laws import tau_v_full as tau_v_full
 from .paper_laws import yaw_rates as yaw_rates

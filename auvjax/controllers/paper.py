@@ -22,7 +22,8 @@ from .._options import check_paper_choices
 from .._path import path_point
 from .._status import RK4_STABILITY
 from .base import Controller, ControllerOutput
-from .paper_laws import control
+from .._schedule import peak_gains
+from .paper_laws import control, gains_at
 
 __all__ = ["PaperController", "Trajectory", "stiffness_limit", "check_stiffness"]
 
@@ -76,8 +77,8 @@ class PaperController(Controller):
             ``"autodiff"`` (``jax.linearize`` of the law: the definition).
 
     Parameters: :class:`auvjax.ControllerParams` (the nominal vehicle, Table 3 gains,
-    transition thresholds, references, |c_c| smoothing), by default those of the
-    scenario. No controller state. ``lateral_lost`` forces f = 1 (under-actuated).
+    transition thresholds, references, |c_c| smoothing, optional speed schedule of
+    the gains), by default those of the scenario. No controller state. ``lateral_lost`` forces f = 1 (under-actuated).
     """
 
     mode: str = "transition"
@@ -101,11 +102,13 @@ class PaperController(Controller):
         return ControllerOutput(
             tau_u=out.tau_u, tau_v=out.tau_v, tau_r=out.tau_r, s_dot=out.s_dot,
             eta_dot=out.eta_dot, x_e=out.x_e, y_e=out.y_e, psi_e=out.psi_e, beta=out.beta,
-            V=out.V2, rate=params.gains.k2 + jnp.abs(out.y_e) * out.v_t, state_dot=(),
+            V=out.V2, rate=gains_at(params, q.u).k2 + jnp.abs(out.y_e) * out.v_t, state_dot=(),
             signals=out)
 
     def check(self, scenario, params, options) -> None:
-        check_stiffness(scenario._replace(gains=params.gains), options.dt)
+        # a schedule's largest k2 (at a knot) bounds the loop's rate
+        check_stiffness(scenario._replace(gains=peak_gains(params.gains, params.schedule)),
+                        options.dt)
 
     def record(self, t, q, out, tau_act) -> Trajectory:
         o, (tu, tv, tr) = out.signals, tau_act

@@ -29,6 +29,7 @@ from .._guidance import (FrenetErrors, error_dynamics, frenet_errors_from_direct
 from .._numerics import sin_difference_quotient
 from .._options import check_paper_choices
 from .._path import curvature_derivatives, path_point
+from .._schedule import scheduled_gains
 from .._state import State
 from .._transition import Transition, blend_factor
 from .._vehicle import VehicleParams, body_accelerations, kinematics
@@ -39,6 +40,7 @@ __all__ = [
     "ControllerParams",
     "ControlOutput",
     "control",
+    "gains_at",
     "f_beta",
     "tau_v_full",
     "yaw_reference",
@@ -82,6 +84,13 @@ class ControllerParams(NamedTuple):
     transition: Transition
     reference: Reference
     abs_eps: float = 0.0
+    schedule: Any = None  # None, or an auvjax GainSchedule of k0-k5 on u (_schedule.py)
+
+
+def gains_at(cp: ControllerParams, u) -> Gains:
+    """The gains at surge speed ``u`` [m/s]: ``cp.gains``, or with a speed schedule
+    ``k_i(u)`` (:func:`auvjax._schedule.scheduled_gains`)."""
+    return scheduled_gains(cp.gains, cp.schedule, u)
 
 
 class ControlOutput(NamedTuple):
@@ -165,12 +174,13 @@ class _Signals(NamedTuple):
     tau_v: jnp.ndarray
     flow: State  # the nominal closed-loop vector field with r_dot = 0
     beta_dot: jnp.ndarray
+    gains: Gains  # the gains at this state (scheduled ones at q.u)
 
 
 def _signals(q: State, cp: ControllerParams, path, mode: str, under=None) -> _Signals:
     """Errors (4), LOS (6), target speed (9), forces (16), (26), (29)-(31), and the
     resulting nominal-model rates (1), (2) -- the state-only part of the controller."""
-    vp, g, ref = cp.vehicle, cp.gains, cp.reference
+    vp, g, ref = cp.vehicle, gains_at(cp, q.u), cp.reference
     u, v, r = q.u, q.v, q.r
     geo = path_point(path, q.eta)
     v_t = jnp.sqrt(u * u + v * v)
@@ -200,7 +210,7 @@ def _signals(q: State, cp: ControllerParams, path, mode: str, under=None) -> _Si
     beta_dot = (u * v_dot - v * u_dot) / (v_t * v_t)
     return _Signals(geo=geo, e=e, cos_e=cos_e, sin_e=sin_e, v_t=v_t, beta=beta, Delta=Delta,
                     psi_los=psi_los, s_dot=s_dot, tau_u=tau_u, tau_v2=tau_v2, f=f, tau_v=tau_v,
-                    flow=flow, beta_dot=beta_dot)
+                    flow=flow, beta_dot=beta_dot, gains=g)
 
 
 def _r_d_law(sg: _Signals, psi_los_dot, k2):
@@ -231,13 +241,21 @@ def yaw_reference(q: State, cp: ControllerParams, path, mode: str, under=None):
     actual one of the nominal model (2) under ``tau_u`` (16) and the blended ``tau_v``
     (31) (notes B2).
     """
-    g, vp = cp.gains, cp.vehicle
+    vp = cp.vehicle
     sg = _signals(q, cp, path, mode, under)
-    psi_los_dot = jax.jvp(
-        partial(_los_at, path, g.k0, vp.L, cp.abs_eps),
-        (q.x, q.y, q.eta),
-        (sg.flow.x, sg.flow.y, sg.flow.eta),
-    )[1]
+    g = sg.gains
+    if cp.schedule is None:
+        psi_los_dot = jax.jvp(
+            partial(_los_at, path, g.k0, vp.L, cp.abs_eps),
+            (q.x, q.y, q.eta),
+            (sg.flow.x, sg.flow.y, sg.flow.eta),
+        )[1]
+    else:  # k0(u): the rate of (6) holds dk0/du * u_dot
+        psi_los_dot = jax.jvp(
+            lambda x, y, eta, u: _los_at(path, gains_at(cp, u).k0, vp.L, cp.abs_eps, x, y, eta),
+            (q.x, q.y, q.eta, q.u),
+            (sg.flow.x, sg.flow.y, sg.flow.eta, sg.flow.u),
+        )[1]
     return (_r_d_law(sg, psi_los_dot, g.k2), sg.s_dot), (sg, psi_los_dot)
 
 
@@ -350,7 +368,9 @@ def yaw_rates(q: State, cp: ControllerParams, path, mode: str = "transition",
     ``r_d_dot = r_d_dot_0 + a r_dot`` (notes A7). ``derivatives`` as in :func:`control`.
     """
     check_paper_choices(mode, derivatives)
-    rates = _rates_analytic if derivatives == "analytic" else _rates_autodiff
+    # a speed schedule's dk/du * u_dot terms come from autodiff of the law (the definition)
+    analytic = derivatives == "analytic" and cp.schedule is None
+    rates = _rates_analytic if analytic else _rates_autodiff
     return rates(q, cp, path, mode, under)
 
 
@@ -366,7 +386,8 @@ def control(q: State, cp: ControllerParams, path, mode: str = "transition",
         derivatives: ``"autodiff"`` obtains the rates of (12) by ``jax.linearize`` of
             the law itself (the definition, and the test oracle); ``"analytic"`` (the
             default) uses the hand-derived chain rule, equal to it to round-off (tested)
-            and far cheaper to compile and to differentiate.
+            and far cheaper to compile and to differentiate. With a speed schedule
+            (``cp.schedule``) the rates are always autodiff's: they hold dk/du u_dot.
         under: optional boolean, may be traced: where true the controller runs
             under-actuated (f = 1, tau_v = 0) whatever ``mode`` says -- it has been
             told that the lateral thruster is lost. Equal to ``mode="under"`` there.
@@ -377,7 +398,7 @@ def control(q: State, cp: ControllerParams, path, mode: str = "transition",
         ``r_d_dot = (b + a c) / (1 - a)``.
     """
     sg, rt = yaw_rates(q, cp, path, mode, derivatives, under)
-    vp, g, ref = cp.vehicle, cp.gains, cp.reference
+    vp, g, ref = cp.vehicle, sg.gains, cp.reference
     r_d = rt.r_d
     psi_tilde = sg.e.psi_e - sg.psi_los
     c = -g.k3 * (q.r - r_d) - psi_tilde
