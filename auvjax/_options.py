@@ -13,8 +13,8 @@ import numpy as np
 
 from ._transition import MODES
 
-__all__ = ["SimOptions", "DERIVATIVES", "PRECISIONS", "check_options", "check_paper_choices",
-           "run_dtype", "cast"]
+__all__ = ["SimOptions", "DERIVATIVES", "PRECISIONS", "CHECKPOINTS", "check_options",
+           "check_paper_choices", "checkpoint_scheme", "run_dtype", "cast"]
 
 #: How the paper controller obtains the rates of (12): ``analytic`` (the hand-derived
 #: chain rule, fast) or ``autodiff`` (``jax.linearize`` of the law, the definition).
@@ -22,6 +22,24 @@ DERIVATIVES = ("analytic", "autodiff")
 
 #: Precisions of a run; ``None`` means JAX's default float.
 PRECISIONS = ("float32", "float64")
+
+#: Reverse-mode checkpointing schemes of :attr:`SimOptions.checkpoint` (measured in
+#: ``benchmarks/bench_tuning.py grad``; see docs/tuning.md "Gradient cost"):
+#:
+#: * ``"step"``: ``jax.checkpoint`` of each RK4 step; the backward pass recomputes the
+#:   whole step, transcendentals included. Memory: one carry per step.
+#: * ``"pointwise"``: the same, with a policy that saves the outputs of the expensive
+#:   pointwise primitives (sin, cos, atan2, exp, log, pow, sqrt, tanh, ...) computed in
+#:   the forward pass (the derivative's own cos of a sin included), so the backward pass
+#:   recomputes only arithmetic. Memory: those outputs for every step.
+#: * ``"nested"`` / ``"nested_pointwise"``: two-level (√T) checkpointing: the steps
+#:   run in segments of ``⌈√T⌉``; only each segment's first carry is stored, and the
+#:   backward pass recomputes one segment at a time with ``"step"`` / ``"pointwise"``
+#:   inside it. Memory: ``√T`` carries plus one segment's residuals.
+#:
+#: ``checkpoint=True`` selects :data:`CHECKPOINT_BEST`.
+CHECKPOINTS = ("step", "pointwise", "nested", "nested_pointwise")
+CHECKPOINT_BEST = "nested_pointwise"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -38,8 +56,10 @@ class SimOptions:
             ``"full"`` or ``"switch"`` (see :class:`auvjax.PaperController`).
         precision: ``"float32"``, ``"float64"`` or ``None`` (JAX's default float).
         max_error: bound on ``|x_e|, |y_e|`` [m] beyond which a run is diverged.
-        checkpoint: rematerialise each step in reverse mode (``jax.checkpoint``),
-            trading compute for memory in gradients.
+        checkpoint: reverse-mode checkpointing: ``False`` (none: every residual of
+            every step is stored), ``True`` (the best measured scheme,
+            :data:`CHECKPOINT_BEST`) or one of :data:`CHECKPOINTS`. The forward pass
+            and the gradient's values are the same for all (to round-off).
         derivatives: the paper controller's rates when no controller is given:
             ``"analytic"`` (default, the hand-derived rates) or ``"autodiff"``
             (``jax.linearize`` of the laws, the definition); equal to round-off.
@@ -51,7 +71,7 @@ class SimOptions:
     mode: str = "transition"
     precision: Optional[str] = None
     max_error: float = 1000.0
-    checkpoint: bool = False
+    checkpoint: bool | str = False
     derivatives: str = "analytic"
 
     @property
@@ -78,6 +98,7 @@ def check_options(opts: SimOptions) -> int:
     if opts.max_error <= 0:
         raise ValueError(f"sim.max_error must be > 0, got {opts.max_error!r}")
     check_paper_choices(opts.mode, opts.derivatives)
+    checkpoint_scheme(opts.checkpoint)
     if opts.precision not in (None,) + PRECISIONS:
         raise ValueError(f"sim.precision must be 'float32' or 'float64', got {opts.precision!r}")
     if opts.precision == "float64" and not jax.config.jax_enable_x64:
@@ -111,6 +132,19 @@ def check_paper_choices(mode: str, derivatives: str) -> None:
     if derivatives not in DERIVATIVES:
         raise ValueError(
             f"sim.derivatives must be one of {', '.join(DERIVATIVES)}; got {derivatives!r}")
+
+
+def checkpoint_scheme(checkpoint):
+    """The scheme of a :attr:`SimOptions.checkpoint` value (``None`` for no
+    checkpointing); ``ValueError`` naming ``sim.checkpoint`` for anything else."""
+    if checkpoint is False or checkpoint is None:
+        return None
+    if checkpoint is True:
+        return CHECKPOINT_BEST
+    if checkpoint in CHECKPOINTS:
+        return checkpoint
+    raise ValueError(f"sim.checkpoint must be true, false or one of {', '.join(CHECKPOINTS)}; "
+                     f"got {checkpoint!r}")
 
 
 def run_dtype(precision: Optional[str]):

@@ -9,6 +9,7 @@ frozen at its last valid state -- its outputs never contain NaN -- with a reason
 
 from __future__ import annotations
 
+import math
 from functools import partial
 from typing import Any, NamedTuple, Optional
 
@@ -17,7 +18,7 @@ import jax.numpy as jnp
 
 from ._checks import check_scenario
 from ._guidance import FrenetErrors
-from ._options import SimOptions, cast, check_options, run_dtype
+from ._options import SimOptions, cast, check_options, checkpoint_scheme, run_dtype
 from ._scenario import Scenario
 from ._state import State
 from ._status import RK4_STABILITY, STATUS
@@ -234,6 +235,37 @@ def _step(carry: _Carry, rhs, dt, max_error, z_safe):
     return new, obs
 
 
+#: The primitives whose outputs the ``"pointwise"`` checkpoint policy saves: the
+#: transcendental pointwise operations (each costs 10-100x an add on a CPU), so that
+#: the backward pass recomputes only arithmetic.
+POINTWISE_SAVED = frozenset({"sin", "cos", "tan", "atan2", "atan", "asin", "acos", "exp",
+                             "exp2", "expm1", "log", "log1p", "pow", "sqrt", "rsqrt", "cbrt",
+                             "tanh", "logistic", "erf"})
+
+
+def _save_pointwise(prim, *_, **__):
+    """``jax.checkpoint`` policy: save the outputs of :data:`POINTWISE_SAVED`."""
+    return prim.name in POINTWISE_SAVED
+
+
+def _scan_steps(step, c, n, scheme):
+    """``n`` applications of ``step`` to the carry ``c`` with the reverse-mode
+    checkpointing ``scheme`` (:data:`auvjax.CHECKPOINTS`, or ``None``)."""
+    if scheme is not None:
+        policy = _save_pointwise if scheme.endswith("pointwise") else None
+        step = jax.checkpoint(step, prevent_cse=False, policy=policy)
+
+    def run(c_, m):
+        return jax.lax.scan(lambda cc, _: (step(cc)[0], None), c_, None, length=m)[0]
+
+    if scheme is None or not scheme.startswith("nested") or n < 4:
+        return run(c, n)
+    seg = math.isqrt(n - 1) + 1  # ceil(sqrt(n))
+    outer = jax.checkpoint(partial(run, m=seg), prevent_cse=False)
+    c = jax.lax.scan(lambda cc, _: (outer(cc), None), c, None, length=n // seg)[0]
+    return run(c, n % seg) if n % seg else c
+
+
 @partial(jax.jit, static_argnames=("n_steps", "save_every", "controller", "checkpoint"))
 def _solve(sc, plant, params, dt, max_error, *, n_steps, save_every, controller, checkpoint):
     if params is None:
@@ -246,11 +278,10 @@ def _solve(sc, plant, params, dt, max_error, *, n_steps, save_every, controller,
     carry = _Carry(z0, jnp.int32(0), t0, jnp.int32(0), _init_metrics(obs0),
                    (obs0.out.V, obs0.out.tau_v))
     step = partial(_step, rhs=rhs, dt=dt, max_error=max_error, z_safe=z0)
-    if checkpoint:
-        step = jax.checkpoint(step, prevent_cse=False)
+    scheme = checkpoint_scheme(checkpoint)
 
     def run(c, n):
-        return jax.lax.scan(lambda c_, _: (step(c_)[0], None), c, None, length=n)[0]
+        return _scan_steps(step, c, n, scheme)
 
     if save_every is None:
         carry = run(carry, n_steps)

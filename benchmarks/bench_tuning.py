@@ -81,8 +81,12 @@ def one_config(mode, B, horizon, dt, precision, reps, devices=1):
     assert len(jax.devices()) == devices, jax.devices()
     sc = aj.paper_scenario()
     grad_mode = "forward" if mode == "jacfwd" else "reverse"
+    # grad_remat: the per-step jax.checkpoint of before (= grad_step); grad_<scheme>: the
+    # SimOptions.checkpoint scheme; grad_best: checkpoint=True; grad: none
+    ck = {"grad_remat": "step", "grad_best": True, "grad": False, "jacfwd": False}.get(
+        mode, mode[len("grad_"):])
     opts = aj.SimOptions(dt=dt, horizon=horizon, save_every=None, precision=precision,
-                         checkpoint=(mode == "grad_remat"))
+                         checkpoint=ck)
     m = CostModel(sc, ParamSpace(DEFAULT_TUNE), opts, CostWeights(), gradient=grad_mode)
     th = m.space.to_theta(sc)
     batch = sample_batch(jax.random.key(0), B, sc, None)
@@ -118,6 +122,7 @@ def one_config(mode, B, horizon, dt, precision, reps, devices=1):
 
 def bench_grad(a):
     res = {}
+    print(f"load average before: {os.getloadavg()}", flush=True)
     for mode in a.modes.split(","):
         cmd = [sys.executable, __file__, "_one", mode, str(a.batch), str(a.horizon), str(a.dt),
                a.precision, str(a.reps), str(a.devices)]
@@ -146,6 +151,22 @@ def bench_grad(a):
               f"gradient ~{r['grad_s'] * scale:8.1f} s"
               + (f", memory above forward ~{extra * scale:.2f} GiB (if linear in B x steps)"
                  if mode == "grad" else ""))
+    print(f"load average after: {os.getloadavg()}")
+    if a.save:
+        os.makedirs(os.path.dirname(os.path.abspath(a.save)), exist_ok=True)
+        with open(a.save, "w") as fh:
+            json.dump(dict(args=vars(a), machine=_machine(), results=res), fh, indent=1)
+        print(f"saved {a.save}")
+
+
+def _machine():
+    import platform
+
+    import jax
+
+    return dict(node=platform.node(), processor=platform.processor(), cpus=os.cpu_count(),
+                jax=jax.__version__, loadavg=os.getloadavg(),
+                date=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()))
 
 
 def bench_flops(a):
@@ -351,8 +372,11 @@ def main(argv=None):
                    help="host CPU devices the batch is split over (forward and gradient alike)")
     g.add_argument("--modes", default="jacfwd,grad_remat",
                    help="gradient modes: jacfwd, grad_remat (reverse, checkpoint per step), "
+                        "grad_<scheme> (SimOptions.checkpoint = scheme: step, pointwise, "
+                        "nested, nested_pointwise), grad_best (checkpoint=True), "
                         "grad (reverse, no checkpoint: small problems only)")
     g.add_argument("--timeout", type=float, default=1800)
+    g.add_argument("--save", metavar="JSON", help="store the results (benchmarks/results/)")
     sub.add_parser("flops", help="cost analysis of the vector field and its derivatives")
     c = sub.add_parser("compare")
     c.add_argument("--budget", type=float, default=120.0, help="seconds per optimiser")

@@ -132,7 +132,8 @@ def _run(theta, ini, veh, pl, ctx, weights, space, options, controller) -> RunTe
     plant = plant_of_run(template, errors, veh)
     if pl is not None:  # the run's drawn current, limits, lateral thruster
         plant = apply_draw(plant, pl)
-    sol = simulate(sc, options, plant=plant, controller=controller)
+    sol = simulate(sc, options, plant=plant, controller=controller,
+                   params=space.params(theta, sc, controller))
     J, tr, ef = run_cost(sol.metrics, weights)
     m = sol.metrics
     return RunTerms(J=J, tracking=tr, effort=ef, ise_x_e=m.ise_x_e, ise_y_e=m.ise_y_e,

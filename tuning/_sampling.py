@@ -138,8 +138,8 @@ def sample_batch(key, n: int, scenario, mc: dict | None, plant=None) -> Batch:
     (start offset, heading, u0 and Table 1 perturbations of the plant) and, where ``mc``
     spreads them, the effects of the ``[plant]`` template ``plant`` (module docstring;
     ``plant=None`` or no spread: ``Batch.plant`` is ``None``)."""
-    ini, veh = sample_runs(key, n, scenario, mc)
     spreads = check_plant_spreads(check_montecarlo(mc, scenario.vehicle), plant)
+    ini, veh = sample_runs(key, n, scenario, mc)
     if not spreads:
         return Batch(ini, veh)
     if isinstance(key, int):

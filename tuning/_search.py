@@ -1,0 +1,201 @@
+"""Gradient-free tuning methods: CMA-ES and random search, with the Adam loop's
+minibatches, held-out selection and checkpoint/resume.
+
+Each iteration ``k = 1..steps``:
+
+1. ``key, sub = split(key)``; a fresh minibatch of ``batch`` runs (starts and plants)
+   is drawn with ``sub``, exactly as for Adam;
+2. ``popsize`` candidates θ_1..θ_P (log-parameters) are proposed and scored on that
+   same minibatch (common random numbers) as ONE batch of ``P * batch`` runs, vmapped
+   and split over the devices (:meth:`tuning.CostModel.population_value`); the score
+   is the tuning objective (mean or mean + CVaR);
+
+   * ``cmaes``: Hansen's CMA-ES (the ``cma`` package, ``pip install 'auvjax[cmaes]'``)
+     with initial mean θ_0 (the starting gains) and step ``sigma``; the current θ is the
+     distribution mean;
+   * ``random``: a (1 + λ) random search: candidate 1 is the current centre, the others
+     ``centre + sigma N(0, I)`` (``jax.random``, from ``sub``); the centre moves to the
+     best candidate of the minibatch;
+
+3. every ``eval_every`` iterations the current θ is scored on the held-out batch and
+   the best one kept (same rule as Adam's); checkpoints as Adam's, with the method's own
+   state (CMA-ES: the pickled strategy and its NumPy random state), so a stopped and
+   resumed run ends with exactly the uninterrupted result.
+
+History rows have Adam's columns; ``loss`` is the objective of the best candidate of the
+iteration, ``grad_norm`` is NaN (no gradient).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import pickle
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.flatten_util import ravel_pytree
+
+from auvjax import ConfigError
+
+from ._checkpoint import load_state, save_state
+
+try:  # optional: the `cmaes` extra
+    import cma
+except ImportError:  # pragma: no cover - depends on the environment
+    cma = None
+
+__all__ = ["METHODS", "check_method", "search"]
+
+#: ``[tuning] method`` values.
+METHODS = ("adam", "cmaes", "random")
+
+
+def check_method(method: str, popsize: int, sigma: float) -> None:
+    """:class:`auvjax.ConfigError` naming ``tuning.method`` / ``popsize`` / ``sigma``."""
+    if method not in METHODS:
+        raise ConfigError(f"tuning.method must be one of {', '.join(METHODS)}; got {method!r}")
+    if method == "cmaes" and cma is None:
+        raise ConfigError("tuning.method = 'cmaes' needs the cma package: "
+                          "pip install 'auvjax[cmaes]' (or pip install cma)")
+    if isinstance(popsize, bool) or not isinstance(popsize, int) or popsize < 2:
+        raise ConfigError(f"tuning.popsize must be an integer >= 2, got {popsize!r}")
+    if isinstance(sigma, bool) or not isinstance(sigma, (int, float)) or not sigma > 0:
+        raise ConfigError(f"tuning.sigma must be > 0, got {sigma!r}")
+
+
+@contextlib.contextmanager
+def _numpy_rng(holder: dict):
+    """Run CMA-ES with its own NumPy global random state ``holder["state"]`` (cma draws
+    from ``np.random``), restoring the caller's afterwards."""
+    outer = np.random.get_state()
+    np.random.set_state(holder["state"])
+    try:
+        yield
+    finally:
+        holder["state"] = np.random.get_state()
+        np.random.set_state(outer)
+
+
+class _CMA:
+    def __init__(self, x0, s):
+        self.rng = {"state": np.random.RandomState(s.seed + 1).get_state()}
+        with _numpy_rng(self.rng):
+            self.es = cma.CMAEvolutionStrategy(
+                x0, s.sigma, {"popsize": s.popsize, "seed": s.seed + 1, "verbose": -9})
+        self.x = np.asarray(x0, float)
+
+    def ask(self, sub, d):
+        with _numpy_rng(self.rng):
+            return np.asarray(self.es.ask())
+
+    def tell(self, X, F):
+        with _numpy_rng(self.rng):
+            self.es.tell(list(X), list(F))
+        self.x = np.asarray(self.es.mean, float)
+
+    def dumps(self):
+        return np.frombuffer(pickle.dumps((self.es, self.rng["state"], self.x)), np.uint8)
+
+    def loads(self, a):
+        self.es, self.rng["state"], self.x = pickle.loads(a.tobytes())
+
+
+class _Random:
+    def __init__(self, x0, s):
+        self.x, self.sigma, self.P = np.asarray(x0, float), float(s.sigma), s.popsize
+
+    def ask(self, sub, d):
+        z = np.asarray(jax.random.normal(jax.random.fold_in(sub, 1), (self.P - 1, d)))
+        return np.concatenate([self.x[None], self.x + self.sigma * z])
+
+    def tell(self, X, F):
+        self.x = np.asarray(X[int(np.argmin(F))], float)
+
+    def dumps(self):
+        return np.frombuffer(self.x.astype(np.float64).tobytes(), np.uint8)
+
+    def loads(self, a):
+        self.x = np.frombuffer(a.tobytes(), np.float64).copy()
+
+
+def search(model, s, space, heldout, draw, theta0, baseline, *, ckpt, fp, resume,
+           stop_after, progress):
+    """The loop of the module docstring. Returns ``(theta, best_theta, best_J,
+    best_step, history, step, baseline)`` (θ as dicts of float64 arrays)."""
+    # θ is a dict of scalars and vectors (schedules, shape): search on its flat vector
+    x0, unravel = ravel_pytree(jax.tree.map(jnp.asarray, theta0))
+    x0 = np.asarray(x0, np.float64)
+    to_th = lambda x: jax.tree.map(np.asarray, unravel(jnp.asarray(x)))  # noqa: E731
+    d = x0.size
+    opt = (_CMA if s.method == "cmaes" else _Random)(x0, s)
+    template = (theta0, theta0)
+    k_held, k_train = jax.random.split(jax.random.key(s.seed))
+    if resume:
+        (theta, best_theta), key, meta, ext = load_state(ckpt, template, ("method",))
+        opt.loads(ext["method"])
+        step, history = meta["step"], meta["history"]
+        baseline, best_J, best_step = meta["baseline"], meta["best_heldout"], meta["best_step"]
+        history = [{k: (math.nan if v is None else v) for k, v in h.items()} for h in history]
+    else:
+        theta, best_theta, key = theta0, theta0, k_train
+        step, history, best_step = 0, [], 0
+        best_J = baseline["objective"]
+
+    def save():
+        if ckpt is None:
+            return
+        meta = dict(step=step, history=[{k: (None if isinstance(v, float) and math.isnan(v)
+                                             else v) for k, v in h.items()} for h in history],
+                    baseline=baseline, best_heldout=best_J, best_step=best_step,
+                    fingerprint=fp)
+        save_state(ckpt, (theta, best_theta), key, meta, {"method": opt.dumps()})
+
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=s.steps, initial=step, desc=s.method, unit="it", dynamic_ncols=True)
+    t0 = time.perf_counter() - (history[-1]["wall"] if history else 0.0)
+    done_here = 0
+    try:
+        while step < s.steps and (stop_after is None or done_here < stop_after):
+            key_next, sub = jax.random.split(key)
+            batch = draw(sub)
+            X = opt.ask(sub, d)
+            aux = model.population_value(jax.vmap(unravel)(jnp.asarray(X)), batch)
+            F = np.asarray(aux.objective, float)
+            i = int(np.argmin(F))
+            opt.tell(X, F)
+            theta_next = to_th(opt.x)
+            rec = dict(step=step + 1, loss=float(F[i]), tracking=float(aux.tracking[i]),
+                       effort=float(aux.effort[i]), diverged=float(aux.diverged[i]),
+                       bad_grad=0, grad_norm=math.nan, heldout=math.nan,
+                       heldout_diverged=math.nan)
+            new_best = None
+            if (step + 1) % s.eval_every == 0 or step + 1 == s.steps:
+                h = model.value(theta_next, heldout)
+                rec["heldout"], rec["heldout_diverged"] = float(h.objective), float(h.diverged)
+                if float(h.objective) < best_J and float(h.diverged) <= baseline["diverged"]:
+                    new_best = (theta_next, float(h.objective), step + 1)
+            rec["wall"] = time.perf_counter() - t0
+            theta, key, step = theta_next, key_next, step + 1
+            history.append(rec)
+            if new_best:
+                best_theta, best_J, best_step = new_best
+            done_here += 1
+            if step % s.checkpoint_every == 0 or step == s.steps:
+                save()
+            if bar is not None:
+                bar.set_postfix(loss=f"{rec['loss']:.4g}", refresh=False)
+                bar.update(1)
+    except KeyboardInterrupt:
+        save()
+        raise
+    finally:
+        if bar is not None:
+            bar.close()
+    save()
+    return theta, best_theta, best_J, best_step, history, step, baseline
