@@ -83,6 +83,8 @@ def check_scenario(sc) -> None:
     _positive("transition.u1", sc.transition.u1)
     if u1 is not None and u2 is not None and not np.all(u1 < u2):
         raise ValueError(f"transition.u1 must be < transition.u2, got u1={_fmt(u1)}, u2={_fmt(u2)}")
+    _check_shape(sc.transition)
+    _check_schedule(getattr(sc, "schedule", None))
     _positive("reference.u_d", sc.reference.u_d)
     u0 = concrete(sc.initial.u)
     if u0 is not None and not np.all(u0 > 0):
@@ -93,3 +95,35 @@ def check_scenario(sc) -> None:
     leaves = jax.tree_util.tree_leaves(sc.path)
     for leaf in leaves:
         _finite("path", leaf)
+
+
+def _check_shape(tr) -> None:
+    """A spline transition (``Transition.shape``): >= 2 values, 0 to 1, increasing."""
+    shape = None if tr.shape is None else concrete(tr.shape)
+    if shape is None:
+        return
+    if shape.ndim != 1 or shape.shape[0] < 2:
+        raise ValueError(f"transition.shape needs >= 2 knot values, got {_fmt(shape)}")
+    if shape[0] != 0.0 or shape[-1] != 1.0 or not np.all(np.diff(shape) > 0):
+        raise ValueError("transition.shape must increase strictly from 0 to 1, got "
+                         f"{_fmt(shape)}")
+
+
+def _check_schedule(sch) -> None:
+    """A speed schedule (:class:`auvjax.GainSchedule`): >= 2 increasing knot speeds and
+    one finite log-ratio per knot for each gain of k0-k5."""
+    if sch is None:
+        return
+    speeds = concrete(sch.speeds)
+    if speeds is None:
+        return
+    if speeds.ndim != 1 or speeds.shape[0] < 2 or not np.all(np.diff(speeds) > 0):
+        raise ValueError("schedule.speeds must be >= 2 strictly increasing speeds, got "
+                         f"{_fmt(speeds)}")
+    for name, z in sch.log_ratio.items():
+        if name not in ("k0", "k1", "k2", "k3", "k4", "k5"):
+            raise ValueError(f"schedule.{name}: no such schedulable gain (k0..k5)")
+        zc = _finite(f"schedule.{name}", z)
+        if zc is not None and zc.shape != speeds.shape:
+            raise ValueError(f"schedule.{name} needs one value per speed "
+                             f"({speeds.shape[0]}), got shape {zc.shape}")

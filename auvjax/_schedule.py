@@ -131,8 +131,9 @@ def schedule_from_values(gains, speeds, values: dict) -> GainSchedule | None:
     (``log_ratio = log(value / gains.k_i)``); None when ``values`` is empty."""
     if not values:
         return None
-    return GainSchedule(speeds=jnp.asarray(speeds, dtype=float),
-                        log_ratio={n: jnp.log(jnp.asarray(v, dtype=float) / getattr(gains, n))
+    return GainSchedule(speeds=np.asarray(speeds, dtype=np.float64),
+                        log_ratio={n: np.log(np.asarray(v, dtype=np.float64)
+                                             / float(getattr(gains, n)))
                                    for n, v in values.items()})
 
 

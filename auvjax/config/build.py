@@ -6,10 +6,13 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numpy as np
+
 from .._checks import check_scenario
 from .._errors import ConfigError
 from .._options import SimOptions, check_options
 from .._path import Circle, Line, Polynomial, Waypoints, eta_from_s
+from .._schedule import SCHEDULABLE, schedule_from_values
 from .._scenario import Scenario
 from .._state import State
 from .._transition import Transition
@@ -60,20 +63,59 @@ def build_path(p: dict):
         raise ConfigError(str(exc)) from None
 
 
+def build_shape(tr: dict):
+    """The spline transition of ``[transition] shape`` (None for ``[]``, the sine)."""
+    shape = tr["shape"]
+    if not shape:
+        return None
+    if len(shape) < 2:
+        raise ConfigError(f"transition.shape needs >= 2 knot values, got {shape!r}")
+    if shape[0] != 0.0 or shape[-1] != 1.0:
+        raise ConfigError(f"transition.shape must start at 0 and end at 1 (f(u1) = 0, "
+                          f"f(u2) = 1), got {shape!r}")
+    if not all(b > a for a, b in zip(shape, shape[1:])):
+        raise ConfigError(f"transition.shape must be strictly increasing, got {shape!r}")
+    return np.asarray(shape, dtype=np.float64)
+
+
+def build_schedule(sch: dict, gains: Gains):
+    """The :class:`auvjax.GainSchedule` of a ``[schedule]`` section (None if empty)."""
+    speeds = sch["speeds"]
+    values = {k: sch[k] for k in SCHEDULABLE if sch[k]}
+    if not values:
+        return None
+    if len(speeds) < 2:
+        raise ConfigError(f"schedule.speeds needs >= 2 knot speeds, got {speeds!r}")
+    if not (speeds[0] > 0 and all(b > a for a, b in zip(speeds, speeds[1:]))):
+        raise ConfigError(f"schedule.speeds must be > 0 and strictly increasing, got {speeds!r}")
+    for k, v in values.items():
+        if len(v) != len(speeds):
+            raise ConfigError(f"schedule.{k} needs one value per speed ({len(speeds)}), "
+                              f"got {len(v)}")
+        if not all(x > 0 for x in v):
+            raise ConfigError(f"schedule.{k} must be > 0, got {v!r}")
+        if not getattr(gains, k) > 0:
+            raise ConfigError(f"gains.{k} must be > 0, got {getattr(gains, k)!r}")
+    return schedule_from_values(gains, speeds, values)
+
+
 def build_scenario(sec: dict):
     """``(Scenario, SimOptions)`` of validated sections (``ConfigError`` naming the
     field for a value the schema alone cannot judge)."""
     path = build_path(sec["path"])
     ini = sec["initial"]
     eta0 = 0.0 if ini["s"] == 0.0 else float(eta_from_s(path, ini["s"], eta_guess=0.0))
+    gains = Gains(**sec["gains"])
+    tr = sec["transition"]
     scenario = Scenario(
         vehicle=VehicleParams(**sec["vehicle"]),
-        gains=Gains(**sec["gains"]),
-        transition=Transition(**sec["transition"]),
+        gains=gains,
+        transition=Transition(u1=tr["u1"], u2=tr["u2"], shape=build_shape(tr)),
         reference=Reference(**sec["reference"]),
         initial=State(eta=eta0, **ini),
         path=path,
         abs_eps=sec["path"]["abs_eps"],
+        schedule=build_schedule(sec["schedule"], gains),
     )
     s = sec["sim"]
     sim = SimOptions(dt=s["dt"], horizon=s["horizon"], save_every=s["save_every"],

@@ -32,8 +32,8 @@ def _from_defaults(defaults, docs: dict) -> dict:
     return {k: (float(values[k]), "float", doc) for k, doc in docs.items()}
 
 
-# (default, kind, doc). kinds: float, int, str, bool, floats (list), points (list of
-# [x, y]), int? (int or "none"), and choice:a|b|c.
+# (default, kind, doc). kinds: float, int, str, bool, floats (list), floats0 (list,
+# may be empty), points (list of [x, y]), int? (int or "none"), and choice:a|b|c.
 SCHEMA: dict[str, dict[str, tuple[Any, str, str]]] = {
     "vehicle": _from_defaults(VehicleParams, {
         "m": "mass [kg] (Table 1)",
@@ -61,7 +61,18 @@ SCHEMA: dict[str, dict[str, tuple[Any, str, str]]] = {
     "transition": _from_defaults(Transition, {
         "u1": "lower speed threshold of (29) [m/s], 0 < u1 < u2",
         "u2": "upper speed threshold of (29) [m/s] (notes C1)",
-    }),
+    }) | {
+        "shape": ([], "floats0", "spline transition: f at uniform knots of [u1, u2], "
+                  "increasing from 0 to 1 (>= 2 values); [] = the paper's sine (29)"),
+    },
+    # Speed schedule of the paper's gains (auvjax/_schedule.py): k_i(u) is the monotone
+    # C1 interpolant of the knot values, in log space, clamped outside the knots.
+    "schedule": {
+        "speeds": ([], "floats0", "knot surge speeds [m/s], increasing (>= 2); [] = none"),
+        **{k: ([], "floats0", f"{k} at the knot speeds (> 0, one per speed); [] = the "
+                              f"constant gains.{k}")
+           for k in ("k0", "k1", "k2", "k3", "k4", "k5")},
+    },
     "reference": _from_defaults(Reference, {
         "u_d": "desired surge speed [m/s], > 0",
         "beta_d": "desired side-slip (24) [rad] (notes B5)",
@@ -213,6 +224,15 @@ SCHEMA: dict[str, dict[str, tuple[Any, str, str]]] = {
                    "(the cma package, extra auvjax[cmaes]); random: Gaussian random search"),
         "popsize": (16, "int", "cmaes/random: candidates per iteration (one vmapped batch), >= 2"),
         "sigma": (0.3, "float", "cmaes/random: initial step (std) on the log-parameters, > 0"),
+        "schedule": ("none", "choice:none|speed", "speed: the tuned gains of schedule_gains "
+                     "become functions of the surge speed u (knots from the lowest start "
+                     "speed to u_d + 0.5 m/s)"),
+        "knots": (8, "int", "schedule = speed: knots per scheduled gain, >= 2"),
+        "schedule_gains": ("k0,k1,k2,k3,k4,k5", "str",
+                           "schedule = speed: the gains to schedule, among k0..k5"),
+        "transition_shape": ("sine", "choice:sine|spline", "spline: tune a monotone C1 "
+                             "transition f(u) on [u1, u2] (with u1 and u2) instead of (29)"),
+        "shape_knots": (8, "int", "transition_shape = spline: its knots, >= 2"),
     },
 }
 
@@ -252,7 +272,9 @@ def check_value(section, key, value, kind):
         if value not in choices:
             raise ConfigError(f"{name} must be one of {', '.join(choices)}; got {value!r}")
         return value
-    if kind == "floats":
+    if kind == "floats0" and isinstance(value, list) and not value:
+        return []
+    if kind in ("floats", "floats0"):
         if not isinstance(value, list) or not value:
             raise ConfigError(f"{name}: expected a non-empty list of numbers, got {value!r}")
         return [check_value(section, f"{key}[{i}]", v, "float") for i, v in enumerate(value)]
