@@ -225,132 +225,208 @@ def bench_flops(a):
         print(f"{name:18s} {f:8.0f} {f / f0:8.2f} {t:8.1f} {t / t0:8.2f}")
 
 
+def _space(a, sc, mc):
+    """The tuned parameter space of ``--space``: ``constants`` (the 7 gains of Table 3) or
+    ``schedule`` (8-knot speed schedules of k0-k5 and the 8-knot spline transition with
+    u1, u2: 57 coordinates), built by the tuner's own ``[tuning]`` settings."""
+    import dataclasses
+
+    import auvjax as aj
+    import tuning
+
+    s = tuning.settings_from_config(aj.load_config())
+    if a.space == "schedule":
+        s = dataclasses.replace(s, schedule="speed", knots=8, transition_shape="spline",
+                                shape_knots=8)
+    return s.space(sc, None, mc)
+
+
 def bench_compare(a):
+    """Adam (gradient) vs CMA-ES vs random search on the same cost, equal wall budgets,
+    same devices and batch sizes, one process for all seeds (compiled once)."""
     import numpy as np
+    from jax.flatten_util import ravel_pytree
 
     import auvjax
 
     jax, aj, CostModel, CostWeights, ParamSpace, DEFAULT_TUNE, sample_batch = _setup(
         a.devices or auvjax.default_cpu_devices())
     print(f"{len(jax.devices())} device(s): Adam's gradient batch and the CMA-ES / random "
-          "search populations alike are split over them", flush=True)
+          f"search populations alike are split over them; load average {os.getloadavg()}",
+          flush=True)
+    import dataclasses
+
     import jax.numpy as jnp
     import optax
 
+    import tuning
+
     sc = aj.paper_scenario()
-    opts = aj.SimOptions(dt=a.dt, horizon=a.horizon, save_every=None, precision="float64")
-    m = CostModel(sc, ParamSpace(DEFAULT_TUNE), opts, CostWeights(), gradient="forward")
-    names = m.space.names
-    th0 = m.space.to_theta(sc)
-    x0 = np.array([th0[n] for n in names])
-    k_train, k_held = jax.random.split(jax.random.key(a.seed))
-    train = sample_batch(k_train, a.batch, sc, None)
-    held = sample_batch(k_held, a.heldout, sc, None)
-    as_theta = lambda x: {n: jnp.asarray(x[i]) for i, n in enumerate(names)}
-    pop = a.popsize
+    space = _space(a, sc, None)
+    grad = a.gradient or ("forward" if a.space == "constants" else "reverse")
+    opts = aj.SimOptions(dt=a.dt, horizon=a.horizon, save_every=None, precision="float64",
+                         checkpoint=grad == "reverse")
+    m = CostModel(sc, space, opts, CostWeights(), gradient=grad)
+    th0 = space.to_theta(sc)
+    x0, unravel = ravel_pytree(jax.tree.map(jnp.asarray, th0))
+    x0 = np.asarray(x0)
+    d, pop = x0.size, a.popsize
+    print(f"space {a.space}: {d} parameters; gradient {grad}; popsize {pop}", flush=True)
 
-    @jax.jit
-    def pop_cost(X):  # (pop, d) -> (pop,), one vmapped batch of pop x B runs
-        return jax.vmap(lambda x: m.value(as_theta(x), train).J)(X)
-
-    held_cost = lambda x: float(m.value(as_theta(x), held).J)
-    print("compiling ...", flush=True)
-    t = time.perf_counter()
-    pop_cost(np.tile(x0, (pop, 1))).block_until_ready()
-    m.value_and_grad(th0, train)[0].J.block_until_ready()
-    held_cost(x0)
-    print(f"  compile {time.perf_counter() - t:.0f} s; J_train(paper) = "
-          f"{float(m.value(th0, train).J):.6g}, J_held(paper) = {held_cost(x0):.6g}")
-
-    def record(log, t0, best_x, best_f):
-        log.append((time.perf_counter() - t0, best_f, best_x.copy()))
-
-    logs = {}
-    # (a) Adam on the gradient of the same training batch. "tuner": the tuner's own
-    # optimiser (the one `tuning.tune` builds: clipping, Adam, cosine decay to
-    # lr_final), its number of steps sized to the budget from the measured step time, as
-    # a user would pick `auvjax tune --steps`; "constant": Adam at a fixed step size.
-    if a.adam == "tuner":
-        import dataclasses
-
-        import tuning
-
+    out = dict(args=vars(a), machine=_machine(), n_params=int(d), seeds={})
+    for seed in [int(x) for x in a.seeds.split(",")]:
+        k_train, k_held = jax.random.split(jax.random.key(seed))
+        train = sample_batch(k_train, a.batch, sc, None)
+        held = sample_batch(k_held, a.heldout, sc, None)
+        pop_cost = lambda X: np.asarray(  # noqa: E731
+            m.population_value(jax.vmap(unravel)(jnp.asarray(X)), train).J)
+        held_cost = lambda x: float(m.value(unravel(jnp.asarray(x)), held).J)  # noqa: E731
         t = time.perf_counter()
-        for _ in range(3):
+        pop_cost(np.tile(x0, (pop, 1)))
+        jax.block_until_ready(m.value_and_grad(th0, train))
+        h0 = held_cost(x0)
+        print(f"seed {seed}: compile/warm-up {time.perf_counter() - t:.0f} s; J_held(paper) = "
+              f"{h0:.6g}", flush=True)
+        logs = {}
+        # (a) Adam: the tuner's optimiser, its steps sized to the budget
+        t = time.perf_counter()
+        for _ in range(2):
             jax.block_until_ready(m.value_and_grad(th0, train))
-        steps = max(1, int(a.budget / ((time.perf_counter() - t) / 3)))
-        s = dataclasses.replace(tuning.settings_from_config(aj.load_config()), steps=steps,
-                                learning_rate=a.lr)
-        tx = tuning.make_optimizer(s)
-        print(f"adam: the tuner's optimiser, {steps} steps sized to the budget "
-              f"(lr {s.learning_rate} -> {s.learning_rate * s.lr_final:.3g})")
-    else:
-        tx = optax.chain(optax.clip_by_global_norm(1e3), optax.adam(a.lr))
-    th, st = dict(th0), tx.init(th0)
-    log, t0 = [], time.perf_counter()
-    best_x, best_f = x0.copy(), float("inf")
-    while time.perf_counter() - t0 < a.budget:
-        aux, g = m.value_and_grad(th, train)
-        f = float(aux.J)
-        if f < best_f:
-            best_f, best_x = f, np.array([float(th[n]) for n in names])
-        record(log, t0, best_x, best_f)
-        upd, st = tx.update(g, st, th)
-        th = optax.apply_updates(th, upd)
-    logs["adam (gradient)"] = log
-    # (b) CMA-ES
-    import cma
+        steps = max(1, int(a.budget / ((time.perf_counter() - t) / 2)))
+        st = dataclasses.replace(tuning.settings_from_config(aj.load_config()), steps=steps,
+                                 learning_rate=a.lr)
+        tx = tuning.make_optimizer(st)
+        th, ost = th0, tx.init(th0)
+        log, t0 = [], time.perf_counter()
+        best_x, best_f = x0.copy(), float("inf")
+        while time.perf_counter() - t0 < a.budget:
+            aux, g = m.value_and_grad(th, train)
+            f = float(aux.J)
+            if f < best_f:
+                best_f, best_x = f, np.asarray(ravel_pytree(th)[0])
+            log.append((time.perf_counter() - t0, best_f, best_x.copy()))
+            upd, ost = tx.update(g, ost, th)
+            th = optax.apply_updates(th, upd)
+        logs["adam"] = log
+        # (b) CMA-ES, its population one vmapped, sharded batch
+        import cma
 
-    es = cma.CMAEvolutionStrategy(x0, a.sigma, {"popsize": pop, "seed": a.seed + 1,
-                                                "verbose": -9})
-    log, t0 = [], time.perf_counter()
-    best_x, best_f = x0.copy(), float("inf")
-    while time.perf_counter() - t0 < a.budget:
-        X = np.array(es.ask())
-        F = np.asarray(pop_cost(X))
-        es.tell(list(X), list(F))
-        i = int(np.argmin(F))
-        if F[i] < best_f:
-            best_f, best_x = float(F[i]), X[i].copy()
-        record(log, t0, best_x, best_f)
-    logs["cma-es"] = log
-    # (c) random search
-    rng = np.random.default_rng(a.seed + 2)
-    log, t0 = [], time.perf_counter()
-    best_x, best_f = x0.copy(), float(np.asarray(pop_cost(np.tile(x0, (pop, 1))))[0])
-    while time.perf_counter() - t0 < a.budget:
-        X = x0 + a.sigma * rng.standard_normal((pop, len(x0)))
-        F = np.asarray(pop_cost(X))
-        i = int(np.argmin(F))
-        if F[i] < best_f:
-            best_f, best_x = float(F[i]), X[i].copy()
-        record(log, t0, best_x, best_f)
-    logs["random search"] = log
+        es = cma.CMAEvolutionStrategy(x0, a.sigma, {"popsize": pop, "seed": seed + 1,
+                                                    "verbose": -9})
+        log, t0 = [], time.perf_counter()
+        best_x, best_f = x0.copy(), float("inf")
+        while time.perf_counter() - t0 < a.budget:
+            X = np.array(es.ask())
+            F = pop_cost(X)
+            es.tell(list(X), list(F))
+            i = int(np.argmin(F))
+            if F[i] < best_f:
+                best_f, best_x = float(F[i]), X[i].copy()
+            log.append((time.perf_counter() - t0, best_f, best_x.copy()))
+        logs["cmaes"] = log
+        # (c) random search around the paper gains
+        rng = np.random.default_rng(seed + 2)
+        log, t0 = [], time.perf_counter()
+        best_x, best_f = x0.copy(), float(pop_cost(np.tile(x0, (pop, 1)))[0])
+        while time.perf_counter() - t0 < a.budget:
+            X = x0 + a.sigma * rng.standard_normal((pop, d))
+            F = pop_cost(X)
+            i = int(np.argmin(F))
+            if F[i] < best_f:
+                best_f, best_x = float(F[i]), X[i].copy()
+            log.append((time.perf_counter() - t0, best_f, best_x.copy()))
+        logs["random"] = log
+        res = {"heldout_paper": h0}
+        for name, lg in logs.items():
+            # held-out cost of the best-so-far point at ~40 times along the run
+            idx = sorted(set(np.linspace(0, len(lg) - 1, min(len(lg), a.curve_points)).astype(int)))
+            curve = [(lg[k][0], lg[k][1], held_cost(lg[k][2])) for k in idx]
+            res[name] = dict(iterations=len(lg), curve=curve, final_heldout=curve[-1][2],
+                             final_train=lg[-1][1])
+        target = res["cmaes"]["final_heldout"]
+        hit = next((tm for tm, _, hc in res["adam"]["curve"] if hc <= target), None)
+        res["adam_reaches_cmaes_at_s"] = hit
+        res["adam_reaches_cmaes_frac"] = None if hit is None else hit / a.budget
+        out["seeds"][seed] = res
+        print(f"  held-out final: adam {res['adam']['final_heldout']:.6g} "
+              f"({res['adam']['iterations']} it), cmaes {target:.6g} "
+              f"({res['cmaes']['iterations']} it), random {res['random']['final_heldout']:.6g}; "
+              "adam reaches CMA-ES's final held-out cost at "
+              + (f"{hit:.1f} s = {100 * hit / a.budget:.0f}% of the budget" if hit is not None
+                 else "never within the budget"), flush=True)
+    out["machine_after"] = _machine()
+    if a.save:
+        with open(a.save, "w") as fh:
+            json.dump(out, fh, indent=1)
+        print(f"saved {a.save}")
 
-    print(f"\nbest cost vs wall time (budget {a.budget:.0f} s each, B={a.batch} training runs, "
-          f"{a.horizon} s at dt={a.dt}; held-out B={a.heldout}; popsize {pop})")
-    marks = [a.budget * f for f in (0.05, 0.1, 0.2, 1 / 3, 0.5, 0.75, 1.0)]
-    final_held = {}
-    for name, log in logs.items():
-        print(f"  {name}: {len(log)} iterations")
-        for tm in marks:
-            sel = [r for r in log if r[0] <= tm]
-            if not sel:
-                print(f"    t<={tm:6.1f} s  (no iteration yet)")
-                continue
-            _, bf, bx = sel[-1]
-            print(f"    t<={tm:6.1f} s  train {bf:10.5g}  held-out {held_cost(bx):10.5g}")
-        final_held[name] = held_cost(log[-1][2])
-    # time for the gradient tuner to reach CMA-ES's final held-out cost
-    target = final_held["cma-es"]
-    hit = None
-    for tm, bf, bx in logs["adam (gradient)"][:: max(1, len(logs["adam (gradient)"]) // 40)]:
-        if held_cost(bx) <= target:
-            hit = tm
-            break
-    print(f"\nCMA-ES final held-out cost {target:.6g}; adam reaches it at "
-          + (f"{hit:.1f} s ({100 * hit / a.budget:.0f}% of the budget)" if hit is not None
-             else "no time within the budget"))
+
+ROBUST_DISTS = {
+    # the thruster-limited plant (clipped forces, a tunnel thruster that loses its force
+    # with speed) with its limits and thruster curve drawn per run
+    "thruster": ("thruster-limited", ["montecarlo.rel_tau_max=0.3",
+                                      "montecarlo.rel_lateral_u_half=0.5"]),
+    # an unknown 0.3 m/s current, speed and direction drawn per run, plus model error
+    "current": ("current", ["montecarlo.rel_current_speed=0.5",
+                            "montecarlo.current_direction_spread=3.141592653589793",
+                            "montecarlo.rel_all=0.1"]),
+}
+
+
+def bench_robust(a):
+    """Tuned schedule vs tuned constants, and CVaR vs mean tuning, through
+    ``tuning.tune`` on plant distributions; scored on a fresh test set (new starts and
+    plants): mean and CVaR_0.1 of the penalised per-run cost."""
+    import numpy as np
+    from jax.flatten_util import ravel_pytree
+
+    import auvjax
+
+    jax, aj, CostModel, CostWeights, ParamSpace, DEFAULT_TUNE, sample_batch = _setup(
+        a.devices or auvjax.default_cpu_devices())
+    import tuning
+
+    common = [f"tuning.horizon={a.horizon}", f"tuning.dt={a.dt}", f"tuning.batch={a.batch}",
+              f"tuning.steps={a.steps}", f"tuning.heldout={a.heldout}",
+              "tuning.eval_every=5", "tuning.gradient=\"reverse\"",
+              f"tuning.learning_rate={a.lr}"]
+    variants = {"constants-mean": [], "schedule-mean": [
+        "tuning.schedule=\"speed\"", "tuning.transition_shape=\"spline\""],
+        "constants-cvar": ["tuning.objective=\"cvar\""]}
+    out = dict(args=vars(a), machine=_machine(), dists={})
+    for dist in a.dists.split(","):
+        scen, extra = ROBUST_DISTS[dist]
+        res = {}
+        for name in a.variants.split(","):
+            cfg = aj.load_config(scenario=scen, overrides=common + extra + variants[name])
+            s = tuning.settings_from_config(cfg)
+            t = time.perf_counter()
+            r = tuning.tune(cfg, s, progress=False)
+            wall = time.perf_counter() - t
+            mc = cfg.sections["montecarlo"]
+            test = sample_batch(jax.random.key(a.test_seed), a.test, cfg.scenario, mc,
+                                aj.plant_from_config(cfg))
+            ev = dict(paper=r.model.evaluate(r.space.to_theta(cfg.scenario), test),
+                      tuned=r.model.evaluate(r.best_theta, test))
+            n_par = int(ravel_pytree(jax.tree.map(np.asarray, r.best_theta))[0].size)
+            res[name] = dict(wall_s=wall, n_params=n_par, best_step=r.best_step, test=ev)
+            print(f"{dist:8s} {name:15s} {wall:6.0f} s  test mean {ev['paper']['J']:.5g} -> "
+                  f"{ev['tuned']['J']:.5g}, CVaR_0.1 {ev['paper']['cvar']:.5g} -> "
+                  f"{ev['tuned']['cvar']:.5g}, diverged {ev['tuned']['diverged']:.3f}",
+                  flush=True)
+        out["dists"][dist] = res
+        if "constants-mean" in res and "schedule-mean" in res:
+            c, sch = res["constants-mean"]["test"]["tuned"], res["schedule-mean"]["test"]["tuned"]
+            print(f"  schedule vs constants: mean {100 * (1 - sch['J'] / c['J']):+.1f}% lower")
+        if "constants-mean" in res and "constants-cvar" in res:
+            mn, cv = res["constants-mean"]["test"]["tuned"], res["constants-cvar"]["test"]["tuned"]
+            print(f"  cvar vs mean: CVaR_0.1 {100 * (1 - cv['cvar'] / mn['cvar']):+.1f}% lower, "
+                  f"mean {100 * (cv['J'] / mn['J'] - 1):+.1f}% higher")
+    out["machine_after"] = _machine()
+    if a.save:
+        with open(a.save, "w") as fh:
+            json.dump(out, fh, indent=1, default=float)
+        print(f"saved {a.save}")
 
 
 def main(argv=None):
@@ -387,15 +463,35 @@ def main(argv=None):
     c.add_argument("--popsize", type=int, default=10)
     c.add_argument("--sigma", type=float, default=0.3, help="log-space step (CMA, random)")
     c.add_argument("--lr", type=float, default=0.05)
-    c.add_argument("--adam", choices=("tuner", "constant"), default="tuner",
-                   help="Adam with the tuner's cosine schedule (steps sized to the budget) "
-                        "or at a constant step size")
-    c.add_argument("--seed", type=int, default=0)
+    c.add_argument("--seeds", default="0,1,2", help="comma-separated seeds, one process")
+    c.add_argument("--curve-points", type=int, default=20,
+                   help="best-so-far points per run scored on the held-out batch")
+    c.add_argument("--space", choices=("constants", "schedule"), default="constants",
+                   help="7 constant gains, or 57 coordinates: 8-knot schedules of k0-k5 "
+                        "and the 8-knot spline transition (with u1, u2)")
+    c.add_argument("--gradient", choices=("forward", "reverse"), default=None,
+                   help="Adam's gradient mode (default: forward for 7, reverse for 57)")
+    c.add_argument("--save", metavar="JSON", help="store the results (benchmarks/results/)")
     c.add_argument("--devices", type=int, default=None,
                    help="host CPU devices (default: one per core, as the tune CLI)")
+    r = sub.add_parser("robust", help="schedule vs constants, CVaR vs mean, on plant "
+                       "distributions")
+    r.add_argument("--dists", default="thruster,current")
+    r.add_argument("--variants", default="constants-mean,schedule-mean,constants-cvar")
+    r.add_argument("--horizon", type=float, default=30.0)
+    r.add_argument("--dt", type=float, default=0.05)
+    r.add_argument("--batch", type=int, default=16)
+    r.add_argument("--steps", type=int, default=30)
+    r.add_argument("--heldout", type=int, default=32)
+    r.add_argument("--test", type=int, default=128, help="fresh test runs (starts, plants)")
+    r.add_argument("--test-seed", type=int, default=12345)
+    r.add_argument("--lr", type=float, default=0.05)
+    r.add_argument("--devices", type=int, default=None)
+    r.add_argument("--save", metavar="JSON")
     a = p.parse_args(argv)
     os.environ.setdefault("MPLBACKEND", "Agg")
-    {"grad": bench_grad, "flops": bench_flops, "compare": bench_compare}[a.what](a)
+    {"grad": bench_grad, "flops": bench_flops, "compare": bench_compare,
+     "robust": bench_robust}[a.what](a)
 
 
 if __name__ == "__main__":

@@ -19,8 +19,9 @@ Each iteration ``k = 1..steps``:
 
 3. every ``eval_every`` iterations the current θ is scored on the held-out batch and
    the best one kept (same rule as Adam's); checkpoints as Adam's, with the method's own
-   state (CMA-ES: the pickled strategy and its NumPy random state), so a stopped and
-   resumed run ends with exactly the uninterrupted result.
+   state (CMA-ES: the pickled strategy, which samples from its own NumPy
+   ``RandomState``), so a stopped and resumed run ends with exactly the uninterrupted
+   result.
 
 History rows have Adam's columns; ``loss`` is the objective of the best candidate of the
 iteration, ``grad_norm`` is NaN (no gradient).
@@ -67,40 +68,41 @@ def check_method(method: str, popsize: int, sigma: float) -> None:
 
 
 @contextlib.contextmanager
-def _numpy_rng(holder: dict):
-    """Run CMA-ES with its own NumPy global random state ``holder["state"]`` (cma draws
-    from ``np.random``), restoring the caller's afterwards."""
+def _keep_numpy_global_rng():
+    """cma's ``seed`` option reseeds NumPy's global generator: put it back."""
     outer = np.random.get_state()
-    np.random.set_state(holder["state"])
     try:
         yield
     finally:
-        holder["state"] = np.random.get_state()
         np.random.set_state(outer)
 
 
 class _CMA:
+    """CMA-ES sampling from its own ``RandomState`` (the ``randn`` option), which
+    pickles with the strategy: the checkpoint holds the whole search state."""
+
     def __init__(self, x0, s):
-        self.rng = {"state": np.random.RandomState(s.seed + 1).get_state()}
-        with _numpy_rng(self.rng):
+        rs = np.random.RandomState(s.seed + 1)
+        with _keep_numpy_global_rng():
             self.es = cma.CMAEvolutionStrategy(
-                x0, s.sigma, {"popsize": s.popsize, "seed": s.seed + 1, "verbose": -9})
+                x0, s.sigma, {"popsize": s.popsize, "seed": s.seed + 1, "verbose": -9,
+                              "randn": rs.randn})
         self.x = np.asarray(x0, float)
 
     def ask(self, sub, d):
-        with _numpy_rng(self.rng):
+        with _keep_numpy_global_rng():
             return np.asarray(self.es.ask())
 
     def tell(self, X, F):
-        with _numpy_rng(self.rng):
+        with _keep_numpy_global_rng():
             self.es.tell(list(X), list(F))
         self.x = np.asarray(self.es.mean, float)
 
     def dumps(self):
-        return np.frombuffer(pickle.dumps((self.es, self.rng["state"], self.x)), np.uint8)
+        return np.frombuffer(pickle.dumps((self.es, self.x)), np.uint8)
 
     def loads(self, a):
-        self.es, self.rng["state"], self.x = pickle.loads(a.tobytes())
+        self.es, self.x = pickle.loads(a.tobytes())
 
 
 class _Random:
