@@ -33,8 +33,8 @@ def _from_defaults(defaults, docs: dict) -> dict:
     return {k: (float(values[k]), "float", doc) for k, doc in docs.items()}
 
 
-# (default, kind, doc). kinds: float, int, str, bool, floats (list), points (list of
-# [x, y]), int? (int or "none"), and choice:a|b|c.
+# (default, kind, doc). kinds: float, int, str, bool, floats (list), floats0 (list,
+# may be empty), points (list of [x, y]), int? (int or "none"), and choice:a|b|c.
 SCHEMA: dict[str, dict[str, tuple[Any, str, str]]] = {
     "vehicle": _from_defaults(VehicleParams, {
         "m": "mass [kg] (Table 1)",
@@ -62,7 +62,18 @@ SCHEMA: dict[str, dict[str, tuple[Any, str, str]]] = {
     "transition": _from_defaults(Transition, {
         "u1": "lower speed threshold of (29) [m/s], 0 < u1 < u2",
         "u2": "upper speed threshold of (29) [m/s] (notes C1)",
-    }),
+    }) | {
+        "shape": ([], "floats0", "spline transition: f at uniform knots of [u1, u2], "
+                  "increasing from 0 to 1 (>= 2 values); [] = the paper's sine (29)"),
+    },
+    # Speed schedule of the paper's gains (auvjax/_schedule.py): k_i(u) is the monotone
+    # C1 interpolant of the knot values, in log space, clamped outside the knots.
+    "schedule": {
+        "speeds": ([], "floats0", "knot surge speeds [m/s], increasing (>= 2); [] = none"),
+        **{k: ([], "floats0", f"{k} at the knot speeds (> 0, one per speed); [] = the "
+                              f"constant gains.{k}")
+           for k in ("k0", "k1", "k2", "k3", "k4", "k5")},
+    },
     "reference": _from_defaults(Reference, {
         "u_d": "desired surge speed [m/s], > 0",
         "beta_d": "desired side-slip (24) [rad] (notes B5)",
@@ -170,6 +181,17 @@ SCHEMA: dict[str, dict[str, tuple[Any, str, str]]] = {
         **{f"rel_{k}": (0.0, "float", f"plant: +-relative uncertainty of {k}; the larger of "
                         "this and rel_all applies")
            for k in TABLE1},
+        # per-run plant draws around [plant] (the tuner's minibatches and held-out set)
+        "rel_current_speed": (0.0, "float", "plant: current speed plant.current_speed "
+                              "(1 + this w), w ~ U[-1, 1], in [0, 1]"),
+        "current_direction_spread": (0.0, "float", "plant: current direction "
+                                     "plant.current_direction + U[-this, this] [rad], in [0, pi]"),
+        "rel_lateral_u_half": (0.0, "float", "plant: lateral thruster u_half (1 + this w) "
+                               "(an ideal thruster stays ideal), in [0, 1)"),
+        "rel_lateral_eta_min": (0.0, "float", "plant: lateral thruster eta_min (1 + this w), "
+                                "clipped to [0, 1], in [0, 1)"),
+        "rel_tau_max": (0.0, "float", "plant: each thrust limit tau_*_max (1 + this w) "
+                        "(unlimited stays unlimited), in [0, 1)"),
         "converge_tol": (0.1, "float", "a run that reaches the horizon is converged if the "
                          "final |x_e| and |y_e| are below this [m], else not_converged"),
         "n_trajectories": (20, "int", "runs (the first ones) re-run with saved trajectories "
@@ -204,6 +226,22 @@ SCHEMA: dict[str, dict[str, tuple[Any, str, str]]] = {
         "checkpoint_every": (10, "int", "write DIR/checkpoint every this many steps, >= 1"),
         "tune": (",".join(Gains._fields), "str",
                  "comma-separated names to tune among k0..k5, k_u, u1, u2, L"),
+        "objective": ("mean", "choice:mean|cvar", "mean: the batch mean of J_i; cvar: the "
+                      "mean plus CVaR_alpha, the mean of the worst alpha fraction of runs"),
+        "cvar_alpha": (0.1, "float", "objective = cvar: the tail fraction alpha, in (0, 1]"),
+        "method": ("adam", "choice:adam|cmaes|random", "adam: the gradient; cmaes: CMA-ES "
+                   "(the cma package, extra auvjax[cmaes]); random: Gaussian random search"),
+        "popsize": (16, "int", "cmaes/random: candidates per iteration (one vmapped batch), >= 2"),
+        "sigma": (0.3, "float", "cmaes/random: initial step (std) on the log-parameters, > 0"),
+        "schedule": ("none", "choice:none|speed", "speed: the tuned gains of schedule_gains "
+                     "become functions of the surge speed u (knots from the lowest start "
+                     "speed to u_d + 0.5 m/s)"),
+        "knots": (8, "int", "schedule = speed: knots per scheduled gain, >= 2"),
+        "schedule_gains": ("k0,k1,k2,k3,k4,k5", "str",
+                           "schedule = speed: the gains to schedule, among k0..k5"),
+        "transition_shape": ("sine", "choice:sine|spline", "spline: tune a monotone C1 "
+                             "transition f(u) on [u1, u2] (with u1 and u2) instead of (29)"),
+        "shape_knots": (8, "int", "transition_shape = spline: its knots, >= 2"),
     },
 }
 
@@ -243,7 +281,9 @@ def check_value(section, key, value, kind):
         if value not in choices:
             raise ConfigError(f"{name} must be one of {', '.join(choices)}; got {value!r}")
         return value
-    if kind == "floats":
+    if kind == "floats0" and isinstance(value, list) and not value:
+        return []
+    if kind in ("floats", "floats0"):
         if not isinstance(value, list) or not value:
             raise ConfigError(f"{name}: expected a non-empty list of numbers, got {value!r}")
         return [check_value(section, f"{key}[{i}]", v, "float") for i, v in enumerate(value)]
