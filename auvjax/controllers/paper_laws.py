@@ -174,17 +174,13 @@ class _Signals(NamedTuple):
     tau_v: jnp.ndarray
     flow: State  # the nominal closed-loop vector field with r_dot = 0
     beta_dot: jnp.ndarray
-<<<<<<< HEAD
-    tau_c: Any = None  # current_forces at the current estimate (None: no estimate)
-=======
     gains: Gains  # the gains at this state (scheduled ones at q.u)
->>>>>>> issue-13
+    tau_c: Any = None  # current_forces at the current estimate (None: no estimate)
 
 
 def _signals(q: State, cp: ControllerParams, path, mode: str, under=None,
              current=None) -> _Signals:
     """Errors (4), LOS (6), target speed (9), forces (16), (26), (29)-(31), and the
-<<<<<<< HEAD
     resulting nominal-model rates (1), (2) -- the state-only part of the controller.
 
     ``current``: ``None`` (the paper's law), or an estimate ``(V_x, V_y)`` [m/s] of a
@@ -194,11 +190,7 @@ def _signals(q: State, cp: ControllerParams, path, mode: str, under=None,
     fully-actuated share ``(1 - f) Delta_v``, so the closed loop is the paper's where
     the sway thruster acts; the flow (and hence ``beta_dot``, the rates of (12)) is
     that of the model with the current (``docs/currents.md``)."""
-    vp, g, ref = cp.vehicle, cp.gains, cp.reference
-=======
-    resulting nominal-model rates (1), (2) -- the state-only part of the controller."""
     vp, g, ref = cp.vehicle, gains_at(cp, q.u), cp.reference
->>>>>>> issue-13
     u, v, r = q.u, q.v, q.r
     geo = path_point(path, q.eta)
     v_t = jnp.sqrt(u * u + v * v)
@@ -238,11 +230,7 @@ def _signals(q: State, cp: ControllerParams, path, mode: str, under=None,
     beta_dot = (u * v_dot - v * u_dot) / (v_t * v_t)
     return _Signals(geo=geo, e=e, cos_e=cos_e, sin_e=sin_e, v_t=v_t, beta=beta, Delta=Delta,
                     psi_los=psi_los, s_dot=s_dot, tau_u=tau_u, tau_v2=tau_v2, f=f, tau_v=tau_v,
-<<<<<<< HEAD
-                    flow=flow, beta_dot=beta_dot, tau_c=tau_c)
-=======
-                    flow=flow, beta_dot=beta_dot, gains=g)
->>>>>>> issue-13
+                    flow=flow, beta_dot=beta_dot, gains=g, tau_c=tau_c)
 
 
 def _r_d_law(sg: _Signals, psi_los_dot, k2):
@@ -273,17 +261,8 @@ def yaw_reference(q: State, cp: ControllerParams, path, mode: str, under=None, c
     actual one of the nominal model (2) under ``tau_u`` (16) and the blended ``tau_v``
     (31) (notes B2). ``current``: as in :func:`control`.
     """
-<<<<<<< HEAD
-    g, vp = cp.gains, cp.vehicle
-    sg = _signals(q, cp, path, mode, under, current)
-    psi_los_dot = jax.jvp(
-        partial(_los_at, path, g.k0, vp.L, cp.abs_eps),
-        (q.x, q.y, q.eta),
-        (sg.flow.x, sg.flow.y, sg.flow.eta),
-    )[1]
-=======
     vp = cp.vehicle
-    sg = _signals(q, cp, path, mode, under)
+    sg = _signals(q, cp, path, mode, under, current)
     g = sg.gains
     if cp.schedule is None:
         psi_los_dot = jax.jvp(
@@ -297,7 +276,6 @@ def yaw_reference(q: State, cp: ControllerParams, path, mode: str, under=None, c
             (q.x, q.y, q.eta, q.u),
             (sg.flow.x, sg.flow.y, sg.flow.eta, sg.flow.u),
         )[1]
->>>>>>> issue-13
     return (_r_d_law(sg, psi_los_dot, g.k2), sg.s_dot), (sg, psi_los_dot)
 
 
@@ -410,18 +388,14 @@ def yaw_rates(q: State, cp: ControllerParams, path, mode: str = "transition",
     ``r_d_dot = r_d_dot_0 + a r_dot`` (notes A7). ``derivatives``, ``current`` as in :func:`control`.
     """
     check_paper_choices(mode, derivatives)
-<<<<<<< HEAD
     if current is not None:
         if derivatives != "autodiff":
             raise ValueError("sim.derivatives must be 'autodiff' with a current estimate: "
                              "the analytic rates are those of the model without current")
         return _rates_autodiff(q, cp, path, mode, under, current)
-    rates = _rates_analytic if derivatives == "analytic" else _rates_autodiff
-=======
     # a speed schedule's dk/du * u_dot terms come from autodiff of the law (the definition)
     analytic = derivatives == "analytic" and cp.schedule is None
     rates = _rates_analytic if analytic else _rates_autodiff
->>>>>>> issue-13
     return rates(q, cp, path, mode, under)
 
 
@@ -453,13 +427,8 @@ def control(q: State, cp: ControllerParams, path, mode: str = "transition",
         affine loop ``r_d_dot = b + a r_dot``, ``r_dot = r_d_dot + c`` is solved as
         ``r_d_dot = (b + a c) / (1 - a)``.
     """
-<<<<<<< HEAD
     sg, rt = yaw_rates(q, cp, path, mode, derivatives, under, current)
-    vp, g, ref = cp.vehicle, cp.gains, cp.reference
-=======
-    sg, rt = yaw_rates(q, cp, path, mode, derivatives, under)
     vp, g, ref = cp.vehicle, sg.gains, cp.reference
->>>>>>> issue-13
     r_d = rt.r_d
     psi_tilde = sg.e.psi_e - sg.psi_los
     c = -g.k3 * (q.r - r_d) - psi_tilde
