@@ -100,7 +100,11 @@ def test_every_output_file_is_written_and_consistent(full):
         assert cfg[section][name] == pytest.approx(v, rel=1e-12), name
 
 
-def test_resume_after_sigterm_gives_the_uninterrupted_gains(full, tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
+def test_resume_after_a_kill_gives_the_uninterrupted_gains(sig, full, tmp_path):
+    """SIGTERM: checkpoint, one line, exit 143. SIGKILL: nothing handled, the last
+    checkpoint (at most checkpoint_every = 1 step old) is what is left. Either way the
+    resumed run ends with the uninterrupted run's gains and history."""
     out = tmp_path / "t"
     env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""),
                AUVJAX_CPU_DEVICES="1")
@@ -113,13 +117,16 @@ def test_resume_after_sigterm_gives_the_uninterrupted_gains(full, tmp_path):
         assert p.poll() is None, p.communicate()
         assert time.monotonic() - t0 < 300, "no checkpoint written"
         time.sleep(0.02)
-    p.send_signal(signal.SIGTERM)
+    p.send_signal(sig)
     stdout, stderr = p.communicate(timeout=120)
-    lines = [ln for ln in stderr.splitlines() if ln.startswith("auvjax:")]
-    assert p.returncode == 143, stderr
-    assert lines == [f"auvjax: terminated (SIGTERM); checkpoint in {out / 'checkpoint'} "
-                     "(continue with --resume)"], stderr
-    assert "Traceback" not in stderr
+    if sig == signal.SIGTERM:
+        lines = [ln for ln in stderr.splitlines() if ln.startswith("auvjax:")]
+        assert p.returncode == 143, stderr
+        assert lines == [f"auvjax: terminated (SIGTERM); checkpoint in {out / 'checkpoint'} "
+                         "(continue with --resume)"], stderr
+        assert "Traceback" not in stderr
+    else:
+        assert p.returncode == -signal.SIGKILL
     assert not (out / "gains.json").exists()
     with np.load(ckpt) as z:
         stopped_at = json.loads(str(z["meta"]))["step"]
