@@ -8,28 +8,25 @@ waits for it and returns the arrays it saved.
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 import textwrap
-from pathlib import Path
 
 import numpy as np
 import pytest
+from _pkg import subprocess_env
 
-ROOT = Path(__file__).resolve().parents[1]
-
-# argv: repository root, the calling test file, the .npz to write
+# argv: the calling test file (its directory: to import the test module by name), the
+# .npz to write; the auvjax under test comes from PYTHONPATH (_pkg.subprocess_env)
 _PRELUDE = textwrap.dedent("""
     import os, sys
     os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=2"
     import jax
     jax.config.update("jax_enable_x64", True)
     import numpy as np
-    sys.path.insert(0, sys.argv[1])
-    sys.path.insert(0, os.path.dirname(sys.argv[2]))
+    sys.path.insert(0, os.path.dirname(sys.argv[1]))
     assert len(jax.devices()) == 2, jax.devices()
-    OUT = sys.argv[3]
+    OUT = sys.argv[2]
 """)
 
 
@@ -38,11 +35,11 @@ class TwoDeviceRun:
     module by name) in a subprocess with 2 devices."""
 
     def __init__(self, body: str, test_file: str, out):
-        env = dict(os.environ, JAX_PLATFORMS="cpu")
+        env = subprocess_env(JAX_PLATFORMS="cpu")
         env.pop("XLA_FLAGS", None)
         self.out = out
         self.proc = subprocess.Popen(
-            [sys.executable, "-c", _PRELUDE + textwrap.dedent(body), str(ROOT), test_file,
+            [sys.executable, "-c", _PRELUDE + textwrap.dedent(body), test_file,
              str(out)],
             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 

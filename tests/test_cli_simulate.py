@@ -10,11 +10,9 @@ import contextlib
 import io
 import json
 import math
-import os
 import subprocess
 import sys
 import types
-from pathlib import Path
 
 import jax.monitoring
 import numpy as np
@@ -23,13 +21,13 @@ import pytest
 import auvjax as aj
 from auvjax import SCHEMA, summarize, transition_speeds
 from auvjax.cli import main
+from _pkg import subprocess_env
 
 HORIZON = 20.0
 SHORT = ["--set", f"sim.horizon={HORIZON}"]
 FIGURES = ("fig03_transition", "fig04_path", "fig05_errors", "fig06_velocities",
            "fig07_target_speed", "fig08_sideslip", "fig09_controls", "lyapunov")
 MAX_ERROR = 50.0
-REPO = Path(__file__).resolve().parents[1]
 
 
 def _main(argv):
@@ -200,8 +198,8 @@ def test_help_documents_every_key(capsys):
 
 
 def test_entry_point_help_subprocess():
-    env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    p = subprocess.run([sys.executable, "-m", "auvjax", "simulate", "--help"], env=env,
+    p = subprocess.run([sys.executable, "-m", "auvjax", "simulate", "--help"],
+                       env=subprocess_env(),
                        capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr
     assert "[gains]" in p.stdout and "k_u = " in p.stdout

@@ -20,7 +20,7 @@ GUIDE = ROOT / "docs" / "guide.md"
 README = ROOT / "README.md"
 #: The documents whose code runs and whose commands must exist.
 DOCS = [GUIDE, README] + [ROOT / "docs" / f"{n}.md" for n in ("montecarlo", "realistic-plant",
-                                                             "tuning")]
+                                                             "tuning", "cluster")]
 DOC_IDS = [p.stem for p in DOCS]
 FENCE = re.compile(r"^```(\w*)[^\n]*\n(.*?)^```", re.S | re.M)
 
@@ -42,7 +42,6 @@ def test_python_blocks_run(path, monkeypatch, tmp_path):
     if path is GUIDE:
         assert len(code) >= 8  # the tour, config, path, vehicle, devices
     monkeypatch.chdir(tmp_path)  # anything an example writes lands here
-    monkeypatch.syspath_prepend(str(ROOT))
     ns = {"__name__": f"docs_{path.stem}"}
     for i, src in enumerate(code):
         try:

@@ -10,11 +10,11 @@ switch's, ...). They are stored without outputs and must match their sources in
 Deselect with ``-m "not notebooks"`` (each takes 20-80 s on a 2-core machine).
 """
 
-import os
 import sys
 from pathlib import Path
 
 import pytest
+from _pkg import subprocess_env
 
 ROOT = Path(__file__).resolve().parents[1]
 NB_DIR = ROOT / "notebooks"
@@ -49,8 +49,7 @@ def test_notebook_is_stored_without_outputs(path):
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
 def test_notebook_runs(path, monkeypatch):
     monkeypatch.setenv("AUVJAX_NB_SIZE", "ci")
-    monkeypatch.setenv("PYTHONPATH", os.pathsep.join(
-        [str(ROOT)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]))
+    monkeypatch.setenv("PYTHONPATH", subprocess_env()["PYTHONPATH"])  # the auvjax under test
     monkeypatch.delenv("MPLBACKEND", raising=False)  # the notebooks use %matplotlib inline
     nb = nbformat.read(path, as_version=4)
     client = nbclient.NotebookClient(nb, timeout=600, kernel_name="python3",

@@ -15,6 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from _pkg import subprocess_env
 from _two_devices import TwoDeviceRun
 
 import auvjax as aj
@@ -317,5 +318,4 @@ def test_cli_bad_settings_exit_2(argv, message, tmp_path, capsys):
 def test_auvjax_does_not_import_tuning():
     code = ("import sys, auvjax, auvjax.cli, auvjax.cli.tune; "
             "auvjax.cli.build_parser(); assert 'tuning' not in sys.modules")
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
-    subprocess.run([sys.executable, "-c", code], check=True, env=env)
+    subprocess.run([sys.executable, "-c", code], check=True, env=subprocess_env())

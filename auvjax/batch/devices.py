@@ -20,6 +20,7 @@ See docs/cluster.md.
 from __future__ import annotations
 
 import os
+import signal
 import warnings
 from typing import Optional
 
@@ -162,13 +163,20 @@ def init_distributed(coordinator: Optional[str] = None, num_processes: Optional[
     (``JAX_COORDINATOR_ADDRESS``, or its cluster detection: Slurm, Open MPI,
     Kubernetes, Cloud TPU). Must be called before the first JAX computation (like
     :func:`set_cpu_devices`), in every process. CPU devices talk through gloo
-    collectives. A second call in the same process does nothing.
+    collectives. SIGTERM keeps the handler it had before (JAX's preemption service
+    would otherwise take it). A second call in the same process does nothing.
     """
     if jax.distributed.is_initialized():
         return
     jax.config.update("jax_cpu_collectives_implementation", "gloo")
+    # JAX's preemption service installs its own SIGTERM handler, which swallows the
+    # signal (the process would not stop); auvjax handles SIGTERM like Ctrl-C, so the
+    # Python-level handler in place before is put back.
+    term = signal.getsignal(signal.SIGTERM)
     jax.distributed.initialize(coordinator_address=coordinator, num_processes=num_processes,
                                process_id=process_id)
+    if term is not None:
+        signal.signal(signal.SIGTERM, term)
 
 
 def is_writer() -> bool:
