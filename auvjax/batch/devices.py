@@ -26,7 +26,6 @@ from typing import Optional
 
 import jax
 import numpy as np
-from jax.experimental import multihost_utils
 from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
 
 __all__ = ["DEFAULT_MAX_CHUNK", "resolve_devices", "batch_devices", "auto_chunk",
@@ -103,18 +102,25 @@ def put_batch(a, mesh):
     return jax.make_array_from_callback(a.shape, sh, lambda ix: a[ix])
 
 
+def _identity(x):
+    return x
+
+
 def fetch_batch(tree):
-    """The per-run outputs ``tree`` as host arrays (a global array spanning several
-    processes is gathered from all of them; a process-local one is just copied)."""
+    """The per-run outputs ``tree`` as host arrays. Global arrays that span several
+    processes are gathered from all of them in one replicating program (one
+    collective for the whole tree); process-local ones are just copied."""
     if jax.process_count() == 1:
         return jax.device_get(tree)
-
-    def get(a):
-        if isinstance(a, jax.Array) and not a.is_fully_addressable:
-            return np.asarray(multihost_utils.process_allgather(a, tiled=True))
-        return np.asarray(a)
-
-    return jax.tree.map(get, tree)
+    leaves, treedef = jax.tree.flatten(tree)
+    glob = [i for i, a in enumerate(leaves)
+            if isinstance(a, jax.Array) and not a.is_fully_addressable]
+    if glob:
+        rep = NamedSharding(leaves[glob[0]].sharding.mesh, P())
+        got = jax.jit(_identity, out_shardings=rep)([leaves[i] for i in glob])
+        for i, a in zip(glob, got):
+            leaves[i] = a
+    return jax.tree.unflatten(treedef, [np.asarray(a) for a in leaves])
 
 
 def default_cpu_devices() -> int:
