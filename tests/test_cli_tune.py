@@ -12,20 +12,18 @@ import csv
 import io
 import json
 import math
-import os
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
+from _pkg import subprocess_env
 
 import auvjax as aj
 from auvjax.cli import main
 
-REPO = Path(__file__).resolve().parents[1]
 # the figures simulate at the training dt, which the stiffness check warns about
 pytestmark = pytest.mark.filterwarnings("ignore:sim.dt = 0.05 exceeds")
 STEPS = 6
@@ -106,8 +104,7 @@ def test_resume_after_a_kill_gives_the_uninterrupted_gains(sig, full, tmp_path):
     checkpoint (at most checkpoint_every = 1 step old) is what is left. Either way the
     resumed run ends with the uninterrupted run's gains and history."""
     out = tmp_path / "t"
-    env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""),
-               AUVJAX_CPU_DEVICES="1")
+    env = subprocess_env(AUVJAX_CPU_DEVICES="1")  # the auvjax under test (tests/_pkg.py)
     p = subprocess.Popen([sys.executable, "-m", "auvjax", *ARGS, "--no-figures", "--out",
                           str(out)], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                          text=True)

@@ -4,12 +4,11 @@ SIGTERM (or SIGKILL) from its completed chunks in ``OUT/chunks/`` and gives the 
 
 One batch shape (chunk 4, 50-s horizon at dt = 0.05, float32) for every run here: the
 killed runs happen in subprocesses (``python -m auvjax``, as a scheduler would start
-them), the reference and the resumes in this process.
+them, importing the auvjax under test), the reference and the resumes in this process.
 """
 
 import contextlib
 import io
-import os
 import shutil
 import signal
 import subprocess
@@ -19,10 +18,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _pkg import subprocess_env
 
 from auvjax.cli import main
 
-REPO = Path(__file__).resolve().parents[1]
 N, CHUNK = 40, 4
 ARGS = ["montecarlo", "--n", str(N), "--chunk", str(CHUNK), "--seed", "3",
         "--set", "sim.horizon=50.0", "--set", "sim.dt=0.05", "--no-figures", "--no-progress",
@@ -52,8 +51,7 @@ def reference(tmp_path_factory):
 
 def _killed_run(out: Path, sig) -> subprocess.CompletedProcess:
     """Start the batch in a subprocess and send ``sig`` once its first chunk is saved."""
-    env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""),
-               AUVJAX_CPU_DEVICES="1")
+    env = subprocess_env(AUVJAX_CPU_DEVICES="1")  # the auvjax under test (tests/_pkg.py)
     p = subprocess.Popen([sys.executable, "-m", "auvjax", *ARGS, "--out", str(out)], env=env,
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     t0 = time.monotonic()
