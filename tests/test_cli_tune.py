@@ -12,20 +12,18 @@ import csv
 import io
 import json
 import math
-import os
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
+from _pkg import subprocess_env
 
 import auvjax as aj
 from auvjax.cli import main
 
-REPO = Path(__file__).resolve().parents[1]
 # the figures simulate at the training dt, which the stiffness check warns about
 pytestmark = pytest.mark.filterwarnings("ignore:sim.dt = 0.05 exceeds")
 STEPS = 6
@@ -100,10 +98,13 @@ def test_every_output_file_is_written_and_consistent(full):
         assert cfg[section][name] == pytest.approx(v, rel=1e-12), name
 
 
-def test_resume_after_sigterm_gives_the_uninterrupted_gains(full, tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
+def test_resume_after_a_kill_gives_the_uninterrupted_gains(sig, full, tmp_path):
+    """SIGTERM: checkpoint, one line, exit 143. SIGKILL: nothing handled, the last
+    checkpoint (at most checkpoint_every = 1 step old) is what is left. Either way the
+    resumed run ends with the uninterrupted run's gains and history."""
     out = tmp_path / "t"
-    env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""),
-               AUVJAX_CPU_DEVICES="1")
+    env = subprocess_env(AUVJAX_CPU_DEVICES="1")  # the auvjax under test (tests/_pkg.py)
     p = subprocess.Popen([sys.executable, "-m", "auvjax", *ARGS, "--no-figures", "--out",
                           str(out)], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                          text=True)
@@ -113,13 +114,16 @@ def test_resume_after_sigterm_gives_the_uninterrupted_gains(full, tmp_path):
         assert p.poll() is None, p.communicate()
         assert time.monotonic() - t0 < 300, "no checkpoint written"
         time.sleep(0.02)
-    p.send_signal(signal.SIGTERM)
+    p.send_signal(sig)
     stdout, stderr = p.communicate(timeout=120)
-    lines = [ln for ln in stderr.splitlines() if ln.startswith("auvjax:")]
-    assert p.returncode == 143, stderr
-    assert lines == [f"auvjax: terminated (SIGTERM); checkpoint in {out / 'checkpoint'} "
-                     "(continue with --resume)"], stderr
-    assert "Traceback" not in stderr
+    if sig == signal.SIGTERM:
+        lines = [ln for ln in stderr.splitlines() if ln.startswith("auvjax:")]
+        assert p.returncode == 143, stderr
+        assert lines == [f"auvjax: terminated (SIGTERM); checkpoint in {out / 'checkpoint'} "
+                         "(continue with --resume)"], stderr
+        assert "Traceback" not in stderr
+    else:
+        assert p.returncode == -signal.SIGKILL
     assert not (out / "gains.json").exists()
     with np.load(ckpt) as z:
         stopped_at = json.loads(str(z["meta"]))["step"]

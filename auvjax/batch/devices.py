@@ -20,12 +20,12 @@ See docs/cluster.md.
 from __future__ import annotations
 
 import os
+import signal
 import warnings
 from typing import Optional
 
 import jax
 import numpy as np
-from jax.experimental import multihost_utils
 from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
 
 __all__ = ["DEFAULT_MAX_CHUNK", "resolve_devices", "batch_devices", "auto_chunk",
@@ -102,18 +102,25 @@ def put_batch(a, mesh):
     return jax.make_array_from_callback(a.shape, sh, lambda ix: a[ix])
 
 
+def _identity(x):
+    return x
+
+
 def fetch_batch(tree):
-    """The per-run outputs ``tree`` as host arrays (a global array spanning several
-    processes is gathered from all of them; a process-local one is just copied)."""
+    """The per-run outputs ``tree`` as host arrays. Global arrays that span several
+    processes are gathered from all of them in one replicating program (one
+    collective for the whole tree); process-local ones are just copied."""
     if jax.process_count() == 1:
         return jax.device_get(tree)
-
-    def get(a):
-        if isinstance(a, jax.Array) and not a.is_fully_addressable:
-            return np.asarray(multihost_utils.process_allgather(a, tiled=True))
-        return np.asarray(a)
-
-    return jax.tree.map(get, tree)
+    leaves, treedef = jax.tree.flatten(tree)
+    glob = [i for i, a in enumerate(leaves)
+            if isinstance(a, jax.Array) and not a.is_fully_addressable]
+    if glob:
+        rep = NamedSharding(leaves[glob[0]].sharding.mesh, P())
+        got = jax.jit(_identity, out_shardings=rep)([leaves[i] for i in glob])
+        for i, a in zip(glob, got):
+            leaves[i] = a
+    return jax.tree.unflatten(treedef, [np.asarray(a) for a in leaves])
 
 
 def default_cpu_devices() -> int:
@@ -162,13 +169,20 @@ def init_distributed(coordinator: Optional[str] = None, num_processes: Optional[
     (``JAX_COORDINATOR_ADDRESS``, or its cluster detection: Slurm, Open MPI,
     Kubernetes, Cloud TPU). Must be called before the first JAX computation (like
     :func:`set_cpu_devices`), in every process. CPU devices talk through gloo
-    collectives. A second call in the same process does nothing.
+    collectives. SIGTERM keeps the handler it had before (JAX's preemption service
+    would otherwise take it). A second call in the same process does nothing.
     """
     if jax.distributed.is_initialized():
         return
     jax.config.update("jax_cpu_collectives_implementation", "gloo")
+    # JAX's preemption service installs its own SIGTERM handler, which swallows the
+    # signal (the process would not stop); auvjax handles SIGTERM like Ctrl-C, so the
+    # Python-level handler in place before is put back.
+    term = signal.getsignal(signal.SIGTERM)
     jax.distributed.initialize(coordinator_address=coordinator, num_processes=num_processes,
                                process_id=process_id)
+    if term is not None:
+        signal.signal(signal.SIGTERM, term)
 
 
 def is_writer() -> bool:
