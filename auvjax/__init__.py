@@ -21,9 +21,11 @@ from ._guidance import frenet_errors as frenet_errors
 from ._guidance import look_ahead as look_ahead
 from ._guidance import los_angle as los_angle
 from ._numerics import abs_smooth as abs_smooth
+from ._numerics import atan2 as atan2
 from ._numerics import sat as sat
 from ._numerics import sin_difference_quotient as sin_difference_quotient
 from ._numerics import sinc as sinc
+from ._numerics import sincos as sincos
 from ._numerics import wrap_angle as wrap_angle
 from ._options import DERIVATIVES as DERIVATIVES
 from ._options import SimOptions as SimOptions

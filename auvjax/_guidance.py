@@ -6,7 +6,7 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 
-from ._numerics import abs_smooth, sat
+from ._numerics import abs_smooth, atan2, sat, sincos
 from ._partials import by_partials
 
 __all__ = ["FrenetErrors", "frenet_errors", "frenet_errors_from_directions", "error_dynamics", "look_ahead", "los_angle"]
@@ -25,7 +25,7 @@ def frenet_errors(x, y, psi, beta, x_F, y_F, psi_F) -> FrenetErrors:
 
     ``psi_e = wrap(psi + beta - psi_F)`` in ``(-pi, pi]`` (notes B6). Angles in rad.
     """
-    unit = lambda a: (jnp.cos(a), jnp.sin(a))
+    unit = lambda a: sincos(a)[::-1]
     return frenet_errors_from_directions(x, y, unit(psi), unit(beta), x_F, y_F, unit(psi_F))[0]
 
 
@@ -45,7 +45,7 @@ def frenet_errors_from_directions(x, y, heading, slip, x_F, y_F, tangent):
     c_w, s_w = c_p * c_b - s_p * s_b, s_p * c_b + c_p * s_b  # course psi_W = psi + beta
     c_e, s_e = c_w * c_f + s_w * s_f, s_w * c_f - c_w * s_f  # psi_W - psi_F
     dx, dy = x - x_F, y - y_F
-    e = FrenetErrors(c_f * dx + s_f * dy, -s_f * dx + c_f * dy, jnp.arctan2(s_e, c_e))
+    e = FrenetErrors(c_f * dx + s_f * dy, -s_f * dx + c_f * dy, atan2(s_e, c_e))
     return e, (c_e, s_e)
 
 
@@ -54,8 +54,8 @@ def error_dynamics(e: FrenetErrors, c_c, s_dot, v_t, r, beta_dot, *, cos_e=None,
 
     ``cos_e, sin_e`` (of psi_e) may be passed when already known.
     """
-    cos_e = jnp.cos(e.psi_e) if cos_e is None else cos_e
-    sin_e = jnp.sin(e.psi_e) if sin_e is None else sin_e
+    if cos_e is None or sin_e is None:
+        sin_e, cos_e = sincos(e.psi_e)
     x_e_dot = -s_dot * (1.0 - c_c * e.y_e) + v_t * cos_e
     y_e_dot = -c_c * s_dot * e.x_e + v_t * sin_e
     psi_e_dot = r + beta_dot - c_c * s_dot
@@ -78,4 +78,4 @@ def los_angle(y_e, Delta):
     Evaluated as the identical ``-atan2(y_e, Delta)`` (``Delta > 0``), which has no
     square root to differentiate at ``y_e = 0``.
     """
-    return -jnp.arctan2(y_e, Delta)
+    return -atan2(y_e, Delta)

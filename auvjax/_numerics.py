@@ -5,15 +5,75 @@ points where the naive formula has a removable singularity (0/0) or a corner.
 The "double where" trick is used: the unsafe branch is fed a harmless input when it
 is not selected, so that its (discarded) derivative cannot be NaN, since
 ``0 * nan = nan`` would otherwise leak through ``jnp.where`` in reverse mode.
+
+The trigonometric functions of the closed loop go through :func:`sincos` and
+:func:`atan2`: on CPU, in float32 and float64, they are the polynomial versions of
+:mod:`auvjax._trig` (2.8x and 3.8x XLA's in float64, measured); elsewhere (GPU,
+other dtypes) the library functions. The environment variable ``AUVJAX_TRIG=library``,
+read at import, forces the library functions everywhere (for benchmarks).
 """
 
 from __future__ import annotations
 
+import os
+
+import jax
 import jax.numpy as jnp
+import numpy as np
 
 from ._partials import by_partials
+from ._trig import poly_atan2, poly_sincos
 
-__all__ = ["sat", "sinc", "sin_difference_quotient", "wrap_angle", "abs_smooth"]
+__all__ = ["sat", "sinc", "sin_difference_quotient", "wrap_angle", "abs_smooth", "sincos",
+           "atan2", "TRIG"]
+
+#: ``"auto"`` (polynomial on CPU for float32/float64) or ``"library"`` (XLA's always).
+TRIG = "library" if os.environ.get("AUVJAX_TRIG", "auto") == "library" else "auto"
+
+
+def _poly_ok(x) -> bool:
+    return TRIG == "auto" and x.dtype in (np.float32, np.float64)
+
+
+def _lib_sincos(x):
+    return jnp.sin(x), jnp.cos(x)
+
+
+@jax.custom_jvp
+def sincos(x):
+    """``(sin x, cos x)`` [x in rad], one argument reduction for both (see the module
+    docstring for which implementation). Derivative ``(cos x, -sin x) dx``."""
+    x = jnp.asarray(x)
+    if not _poly_ok(x):
+        return _lib_sincos(x)
+    return jax.lax.platform_dependent(x, cpu=poly_sincos, default=_lib_sincos)
+
+
+@sincos.defjvp
+def _sincos_jvp(primals, tangents):
+    (x,), (t,) = primals, tangents
+    s, c = sincos(x)
+    return (s, c), (c * t, -s * t)
+
+
+@jax.custom_jvp
+def atan2(y, x):
+    """``atan2(y, x)`` [rad] in ``[-pi, pi]``, of arrays of one real dtype. Derivative
+    ``(x dy - y dx) / (x^2 + y^2)``, taken as 0 at the origin (where atan2 is 0)."""
+    y, x = jnp.asarray(y), jnp.asarray(x)
+    y, x = jnp.broadcast_arrays(*[a.astype(jnp.result_type(y, x)) for a in (y, x)])
+    if not _poly_ok(x):
+        return jnp.arctan2(y, x)
+    return jax.lax.platform_dependent(y, x, cpu=poly_atan2, default=jnp.arctan2)
+
+
+@atan2.defjvp
+def _atan2_jvp(primals, tangents):
+    (y, x), (ty, tx) = primals, tangents
+    out = atan2(y, x)
+    r2 = x * x + y * y
+    r2_safe = jnp.where(r2 > 0, r2, jnp.ones_like(r2))
+    return out, jnp.where(r2 > 0, (x * ty - y * tx) / r2_safe, jnp.zeros_like(r2))
 
 
 def sat(x):
@@ -39,7 +99,7 @@ def sinc(x):
     x_safe = jnp.where(small, jnp.ones_like(x), x)
     x2 = x * x
     series = 1.0 - x2 / 6.0 * (1.0 - x2 / 20.0 * (1.0 - x2 / 42.0))
-    return jnp.where(small, series, jnp.sin(x_safe) / x_safe)
+    return jnp.where(small, series, sincos(x_safe)[0] / x_safe)
 
 
 @by_partials
@@ -50,7 +110,7 @@ def sin_difference_quotient(a, b):
     removes the 0/0 at ``a = b`` where ``S(a, a) = cos a`` (paper notes B7). Its
     derivatives are those of this smooth expression, so they are finite everywhere.
     """
-    return jnp.cos(0.5 * (a + b)) * sinc(0.5 * (a - b))
+    return sincos(0.5 * (a + b))[1] * sinc(0.5 * (a - b))
 
 
 def wrap_angle(angle):

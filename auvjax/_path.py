@@ -15,6 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._numerics import atan2, sincos
 from ._partials import by_partials
 
 __all__ = [
@@ -61,7 +62,8 @@ class Line(NamedTuple):
     heading: float = 0.0
 
     def point(self, eta):
-        return self.x0 + eta * jnp.cos(self.heading), self.y0 + eta * jnp.sin(self.heading)
+        s, c = sincos(jnp.asarray(self.heading, dtype=jnp.result_type(eta, float)))
+        return self.x0 + eta * c, self.y0 + eta * s
 
 
 class Circle(NamedTuple):
@@ -78,7 +80,8 @@ class Circle(NamedTuple):
 
     def point(self, eta):
         th = self.direction * eta
-        return self.x_c + self.R * jnp.cos(th), self.y_c + self.R * jnp.sin(th)
+        s, c = sincos(th)
+        return self.x_c + self.R * c, self.y_c + self.R * s
 
 
 def _quintic_segment_basis() -> np.ndarray:
@@ -198,7 +201,7 @@ def _path_point(path, eta) -> PathPoint:
     pos = _point(path, eta)
     d1, d2 = jax.jvp(lambda e: _tangent(path, e), (eta,), (jnp.ones_like(eta),))
     sigma = jnp.sqrt(d1[0] ** 2 + d1[1] ** 2)
-    psi_F = jnp.arctan2(d1[1], d1[0])
+    psi_F = atan2(d1[1], d1[0])
     c_c = (d1[0] * d2[1] - d1[1] * d2[0]) / sigma**3
     return PathPoint(pos[0], pos[1], psi_F, c_c, sigma, d1[0] / sigma, d1[1] / sigma)
 

@@ -7,7 +7,7 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 
-from ._numerics import sat
+from ._numerics import sat, sincos
 from ._partials import by_partials
 
 __all__ = ["Transition", "MODES", "transition_factor", "blend_factor", "switch_speed",
@@ -35,7 +35,7 @@ def transition_factor(u, tr: Transition, k_u):
     vanishes where sat() clips). Requires ``u > 0``.
     """
     z = k_u * (u * u - tr.u1 * tr.u2) / (u * (tr.u2 - tr.u1))
-    return 0.5 * (1.0 + jnp.sin(0.5 * jnp.pi * sat(z)))
+    return 0.5 * (1.0 + sincos(0.5 * jnp.pi * sat(z))[0])
 
 
 def switch_speed(tr: Transition):

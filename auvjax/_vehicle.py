@@ -7,6 +7,8 @@ from typing import NamedTuple
 import jax.numpy as jnp
 import numpy as np
 
+from ._numerics import sincos
+
 __all__ = ["VehicleParams", "TABLE1", "kinematics", "body_accelerations", "hull_outline"]
 
 
@@ -80,9 +82,12 @@ class VehicleParams(NamedTuple):
 TABLE1 = tuple(f for f in VehicleParams._fields if f != "L")
 
 
-def kinematics(psi, u, v, r):
-    """Eq. (1): inertial rates ``(x_dot, y_dot, psi_dot)`` [m/s, m/s, rad/s]."""
-    c, s = jnp.cos(psi), jnp.sin(psi)
+def kinematics(psi, u, v, r, *, sincos_psi=None):
+    """Eq. (1): inertial rates ``(x_dot, y_dot, psi_dot)`` [m/s, m/s, rad/s].
+
+    ``sincos_psi = (sin psi, cos psi)`` may be passed when already known.
+    """
+    s, c = sincos(psi) if sincos_psi is None else sincos_psi
     return u * c - v * s, u * s + v * c, r
 
 

@@ -26,7 +26,7 @@ import jax.numpy as jnp
 
 from .._guidance import (FrenetErrors, error_dynamics, frenet_errors_from_directions,
                          look_ahead, los_angle)
-from .._numerics import sin_difference_quotient
+from .._numerics import atan2, sin_difference_quotient, sincos
 from .._options import check_paper_choices
 from .._path import curvature_derivatives, path_point
 from .._state import State
@@ -125,8 +125,7 @@ def f_beta(vp: VehicleParams, v_t, beta, r, *, cos_beta=None, sin_beta=None):
     ``cos_beta, sin_beta`` may be passed when known (``(u, v) / v_t``) to save the
     transcendentals.
     """
-    cb = jnp.cos(beta) if cos_beta is None else cos_beta
-    sb = jnp.sin(beta) if sin_beta is None else sin_beta
+    sb, cb = sincos(beta) if cos_beta is None else (sin_beta, cos_beta)
     u, v = v_t * cb, v_t * sb
     return -(vp.m_v / vp.m_u * r * sb * sb + vp.m_u / vp.m_v * r * cb * cb) + (
         vp.d_u(u) / vp.m_u - vp.d_v(v) / vp.m_v
@@ -141,8 +140,7 @@ def tau_v_full(vp: VehicleParams, v_t, beta, r, tau_u, beta_dot_fa, *, cos_beta=
     with ``beta_dot_fa = beta_d_dot - k5 (beta - beta_d)``. Singular at cos(beta) = 0,
     which ``u > 0`` excludes.
     """
-    cb = jnp.cos(beta) if cos_beta is None else cos_beta
-    sb = jnp.sin(beta) if sin_beta is None else sin_beta
+    sb, cb = sincos(beta) if cos_beta is None else (sin_beta, cos_beta)
     fb = f_beta(vp, v_t, beta, r, cos_beta=cb, sin_beta=sb)
     return vp.m_v * v_t / cb * (sb * tau_u / (vp.m_u * v_t) - fb + beta_dot_fa)
 
@@ -174,11 +172,11 @@ def _signals(q: State, cp: ControllerParams, path, mode: str, under=None) -> _Si
     u, v, r = q.u, q.v, q.r
     geo = path_point(path, q.eta)
     v_t = jnp.sqrt(u * u + v * v)
-    beta = jnp.arctan2(v, u)
+    beta = atan2(v, u)
     cos_b, sin_b = u / v_t, v / v_t
+    sin_p, cos_p = sincos(q.psi)
     e, (cos_e, sin_e) = frenet_errors_from_directions(
-        q.x, q.y, (jnp.cos(q.psi), jnp.sin(q.psi)), (cos_b, sin_b), geo.x, geo.y,
-        (geo.cos_F, geo.sin_F))
+        q.x, q.y, (cos_p, sin_p), (cos_b, sin_b), geo.x, geo.y, (geo.cos_F, geo.sin_F))
     Delta = look_ahead(geo.c_c, g.k0, vp.L, cp.abs_eps)
     psi_los = los_angle(e.y_e, Delta)
     # (9): virtual target
@@ -192,7 +190,7 @@ def _signals(q: State, cp: ControllerParams, path, mode: str, under=None) -> _Si
     f = blend_factor(u, cp.transition, g.k_u, mode, under)
     tau_v = (1.0 - f) * tau_v2
     # the nominal closed loop: (1), (2) under these forces, r_dot left out
-    x_dot, y_dot, psi_dot = kinematics(q.psi, u, v, r)
+    x_dot, y_dot, psi_dot = kinematics(q.psi, u, v, r, sincos_psi=(sin_p, cos_p))
     u_dot, v_dot, _ = body_accelerations(vp, u, v, r, tau_u, tau_v, jnp.zeros_like(r))
     flow = State(x=x_dot, y=y_dot, psi=psi_dot, u=u_dot, v=v_dot, r=jnp.zeros_like(r), s=s_dot,
                  eta=s_dot / geo.sigma)
@@ -219,7 +217,7 @@ def _r_d_law(sg: _Signals, psi_los_dot, k2):
 def _los_at(path, k0, L, abs_eps, x, y, eta):
     """``psi_los`` (6) as a function of position and path parameter only."""
     p = path_point(path, eta)
-    y_e = -jnp.sin(p.psi_F) * (x - p.x) + jnp.cos(p.psi_F) * (y - p.y)
+    y_e = -p.sin_F * (x - p.x) + p.cos_F * (y - p.y)  # the unit tangent, not psi_F
     return los_angle(y_e, look_ahead(p.c_c, k0, L, abs_eps))
 
 

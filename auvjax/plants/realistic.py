@@ -110,6 +110,7 @@ import numpy as np
 
 from .._checks import check_masses, concrete
 from .._errors import ConfigError
+from .._numerics import sincos
 from .._vehicle import TABLE1, VehicleParams, body_accelerations, kinematics
 from .base import Plant
 
@@ -153,17 +154,17 @@ class Current(NamedTuple):
 
     def velocity(self, x, y, t):
         """Inertial current velocity ``(V_x, V_y)`` [m/s] at position (x, y) [m], time t [s]."""
-        cb, sb = jnp.cos(self.direction), jnp.sin(self.direction)
+        sb, cb = sincos(jnp.asarray(self.direction, dtype=jnp.result_type(x, float)))
         xi = x * cb + y * sb
         two_pi = 2.0 * jnp.pi
-        mag = self.speed * (1.0 + self.time_amplitude * jnp.sin(two_pi * t / self.time_period)
-                            + self.space_amplitude * jnp.sin(two_pi * xi / self.space_wavelength))
+        mag = self.speed * (1.0 + self.time_amplitude * sincos(two_pi * t / self.time_period)[0]
+                            + self.space_amplitude * sincos(two_pi * xi / self.space_wavelength)[0])
         return mag * cb, mag * sb
 
     def body(self, x, y, psi, t):
         """Body-frame components ``(u_c, v_c) = R(psi)^T V`` [m/s]."""
         vx, vy = self.velocity(x, y, t)
-        c, s = jnp.cos(psi), jnp.sin(psi)
+        s, c = sincos(psi)
         return vx * c + vy * s, -vx * s + vy * c
 
 
