@@ -24,8 +24,8 @@ Each section writes ``OUT/run_all/<section>.json`` with the machine it ran on (C
 model, cores, load average at start and end, JAX version and devices, the device kind
 on a GPU, the commit). Then ``OUT/run_all/summary.md`` and the tables between the
 ``<!-- run_all:NAME -->`` markers of ``benchmarks/README.md`` and ``README.md`` are
-rewritten from every stored section result (``--docs ROOT`` chooses the tree; with
-``--quick`` the documents are left alone unless ``--docs`` is given).
+rewritten from every stored section result (``--docs ROOT`` chooses the tree). A
+smoke-size (``--quick``) result reaches the documents only when ``--docs`` is given.
 """
 
 from __future__ import annotations
@@ -332,7 +332,7 @@ def main(argv=None):
                        section_wall_s=time.perf_counter() - t0)
             with open(os.path.join(a.out, "run_all", f"{name}.json"), "w") as fh:
                 json.dump(rec, fh, indent=1, default=float)
-    for path in write_docs(a.out, docs):
+    for path in write_docs(a.out, docs, allow_quick=a.docs is not None):
         print(f"rewrote the tables of {path}")
     print(f"results in {os.path.join(a.out, 'run_all')}")
 

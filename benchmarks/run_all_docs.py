@@ -92,7 +92,7 @@ def table_simulate(r) -> str:
     res, mach = r["result"], r["machine"]
     w = ", ".join(f"{x:.1f} s" for x in res["wall_s"])
     return (f"`auvjax simulate --out DIR` (the paper, {res['horizon_s']:g} s, 8 figures), "
-            f"{len(res['wall_s'])} runs in a row: {w} wall "
+            f"{len(res['wall_s'])} run(s) in a row: {w} wall "
             f"([`results/run_all/simulate.json`](results/run_all/simulate.json); "
             f"{machine_line(mach)}).")
 
@@ -129,7 +129,11 @@ def table_core(r) -> str:
 def table_tune(r) -> str:
     res, mach = r["result"], r["machine"]
     h = res["report"]["heldout_train_horizon"]
-    return (f"`auvjax tune` with its defaults: {res['wall_s']:.0f} s wall, peak RSS "
+    args = " ".join(res["cmd"][res["cmd"].index("tune"):])
+    args = args.split(" --out")[0] + args[args.index("--no-progress") + len("--no-progress"):] \
+        if "--no-progress" in args else args
+    size = " (smoke size)" if r.get("quick") else " (its defaults)"
+    return (f"`auvjax {args}`{size}: {res['wall_s']:.0f} s wall, peak RSS "
             f"{res['peak_rss_mib']:.0f} MiB; held-out cost {h['paper']['J']:.4g} → "
             f"{h['tuned']['J']:.4g} ({h['improvement_pct']['J']:.0f} %) "
             f"([`results/run_all/tune.json`](results/run_all/tune.json); {machine_line(mach)}).")
@@ -188,7 +192,10 @@ def replace_between(text: str, name: str, body: str) -> str:
     return pat.sub(lambda m: m.group(1) + body + m.group(2), text)
 
 
-def write_docs(out, docs_root) -> list:
+def write_docs(out, docs_root, allow_quick: bool = False) -> list:
+    """Write ``OUT/run_all/summary.md`` and rewrite the marked blocks under
+    ``docs_root`` (None: none); smoke-size (``--quick``) results only reach the
+    documents with ``allow_quick``."""
     stored = load_stored(out)
     md = ["# run_all results", ""]
     for name, r in stored.items():
@@ -206,8 +213,11 @@ def write_docs(out, docs_root) -> list:
             text = fh.read()
         new = text
         for name, r in stored.items():
+            if r.get("quick") and not allow_quick:
+                continue
             new = replace_between(new, name, TABLES[name](r))
-        new = replace_between(new, "readme-speed", readme_speed(stored))
+        speed = {k: v for k, v in stored.items() if allow_quick or not v.get("quick")}
+        new = replace_between(new, "readme-speed", readme_speed(speed))
         if new != text:
             with open(path, "w") as fh:
                 fh.write(new)

@@ -53,7 +53,11 @@ def test_quick_run_rewrites_the_marked_tables(quick):
     assert f"{ratio:.2f}×" in block and "No stored result" not in block
     assert f"{ratio:.1f}×" in readme.split("<!-- run_all:readme-speed -->")[1]
     # a second rewrite from the same stored results changes nothing
-    assert run_all_docs.write_docs(str(out), str(docs)) == []
+    assert run_all_docs.write_docs(str(out), str(docs), allow_quick=True) == []
+    # without allow_quick a smoke-size result never reaches the documents
+    run_all_docs.write_docs(str(out), str(docs))
+    speed = (docs / "README.md").read_text().split("<!-- run_all:readme-speed -->")[1]
+    assert speed.lstrip().startswith("No stored result")
 
 
 def test_replace_between_keeps_the_markers():
