@@ -29,6 +29,11 @@ import baseline_model as bm  # noqa: E402
 DT = 0.01
 #: Largest position difference [m] allowed between an RK4 baseline and auvjax (float64).
 RK4_TOL = 1e-9
+#: The same in float32, where round-off (1e-7 relative) differs from step to step
+#: between any two implementations and is carried along the 150 s run: a check that it
+#: is the same closed loop, not a bit-level one. Both float32 runs are also compared
+#: with auvjax's float64 run (recorded).
+F32_TOL = 1e-3
 
 
 class BaselineMismatch(AssertionError):
@@ -52,15 +57,16 @@ def as_state(q0) -> aj.State:
 
 
 @functools.lru_cache(maxsize=4)
-def auvjax_reference(k: int, horizon: float, save_every: int) -> np.ndarray:
-    """auvjax's float64 trajectory of the first ``k`` runs: ``(k, n_saved, 8)``."""
+def auvjax_reference(k: int, horizon: float, save_every: int,
+                     precision: str = "float64") -> np.ndarray:
+    """auvjax's trajectory of the first ``k`` runs: ``(k, n_saved, 8)`` float64."""
     q0 = initial_states(k)
     traj, status = aj.batch_trajectories(
-        scenario(), aj.SimOptions(horizon=horizon, precision="float64"), as_state(q0),
+        scenario(), aj.SimOptions(horizon=horizon, precision=precision), as_state(q0),
         save_every=save_every)
     if np.any(status != 0):
         raise RuntimeError(f"auvjax reference runs did not finish: status {status}")
-    return np.stack([np.asarray(getattr(traj, f)) for f in bm.STATE], axis=-1)
+    return np.stack([np.asarray(getattr(traj, f), np.float64) for f in bm.STATE], axis=-1)
 
 
 def position_difference(saved: np.ndarray, ref: np.ndarray) -> float:
@@ -72,15 +78,21 @@ def position_difference(saved: np.ndarray, ref: np.ndarray) -> float:
 
 
 def check_baseline(name: str, run, horizon: float = 150.0, k: int = 4, save_every: int = 100,
-                   tol: float = RK4_TOL) -> dict:
+                   tol: float = RK4_TOL, precision: str = "float64") -> dict:
     """Run ``run(q0 (k, 8), params, dt, n_steps, save_every) -> (k, n_saved, 8)`` and
-    compare it with auvjax; :class:`BaselineMismatch` beyond ``tol`` metres."""
+    compare it with auvjax at the same precision; :class:`BaselineMismatch` beyond
+    ``tol`` metres."""
     n_steps = round(horizon / DT)
-    ref = auvjax_reference(k, horizon, save_every)
-    saved = np.asarray(run(initial_states(k), bm.params(scenario()), DT, n_steps, save_every))
+    ref = auvjax_reference(k, horizon, save_every, precision)
+    saved = np.asarray(run(initial_states(k), bm.params(scenario()), DT, n_steps, save_every),
+                       np.float64)
     err = position_difference(saved, ref)
-    rec = dict(name=name, runs=k, horizon_s=horizon, max_position_difference_m=err,
-               tolerance_m=tol, passed=err <= tol)
+    rec = dict(name=name, precision=precision, runs=k, horizon_s=horizon,
+               max_position_difference_m=err, tolerance_m=tol, passed=err <= tol)
+    if precision != "float64":
+        ref64 = auvjax_reference(k, horizon, save_every, "float64")
+        rec["vs_auvjax_float64_m"] = position_difference(saved, ref64)
+        rec["auvjax_vs_auvjax_float64_m"] = position_difference(ref, ref64)
     if not err <= tol:
         raise BaselineMismatch(f"{name}: position differs from auvjax by {err:.3g} m over "
                                f"{horizon:g} s (tolerance {tol:g} m); not timing it")

@@ -4,8 +4,9 @@
 iteration, all cores), and inside it the whole run of one trajectory -- RK4 at ``dt``
 on the scalar closed loop :func:`baseline_model.closed_loop` (plain float math,
 compiled by ``numba.njit``). No metrics and no divergence checks are computed (auvjax
-computes both), which favours this baseline. Float64 only: the scalar model is
-written with Python float literals, which Numba keeps in float64.
+computes both), which favours this baseline. Float64, and float32: the same source
+recompiled with its float literals typed ``np.float32`` (:func:`_as_float32`; Numba
+would otherwise promote to float64 at the first literal).
 
 Requires the ``bench`` extra (``pip install '.[bench]'``: numba, scipy).
 
@@ -18,7 +19,10 @@ then times it.
 from __future__ import annotations
 
 import argparse
+import inspect
+import math
 import os
+import re
 import sys
 
 import numba
@@ -27,11 +31,19 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import baseline_model as bm  # noqa: E402
 
-_rhs = numba.njit(fastmath=False, cache=True)(bm.closed_loop)
+_LITERAL = re.compile(r"(?<![\w.\[])(\d+\.\d*(?:e-?\d+)?|\d+e-?\d+)(?![\w\]])")
 
 
-@numba.njit(parallel=True, fastmath=False, cache=True)
-def _run(q0, p, dt, n_steps, save_every, saved):
+def _as_float32(fn, namespace):
+    """``fn`` recompiled from its source with every float literal (and pi) wrapped in
+    ``np.float32``, so that Numba keeps float32 arguments in float32 throughout."""
+    src = _LITERAL.sub(r"_f(\1)", inspect.getsource(fn)).replace("math.pi", "_f(math.pi)")
+    ns = dict(namespace, _f=np.float32, math=math, np=np, numba=numba)
+    exec(compile(src, f"<float32 {fn.__name__}>", "exec"), ns)
+    return ns[fn.__name__]
+
+
+def _run_py(q0, p, dt, n_steps, save_every, saved):
     """RK4 of every row of ``q0`` (B, 8) for ``n_steps``; the state every
     ``save_every`` steps into ``saved`` (B, n_steps // save_every + 1, 8)."""
     B = q0.shape[0]
@@ -76,14 +88,26 @@ def _run(q0, p, dt, n_steps, save_every, saved):
     return out
 
 
-def simulate_batch(q0, p, dt, n_steps, save_every=None):
-    """RK4 of a batch ``q0`` (B, 8) [State order]; returns ``(final (B, 8), saved)``
-    with ``saved`` of shape (B, n_steps // save_every + 1, 8) (only the start and the
-    end when ``save_every`` is None)."""
-    q0 = np.ascontiguousarray(q0, dtype=np.float64)
+
+
+_rhs = numba.njit(fastmath=False, cache=True)(bm.closed_loop)
+_RUN = {np.dtype(np.float64): numba.njit(parallel=True, fastmath=False, cache=True)(_run_py)}
+_rhs32 = numba.njit(fastmath=False)(_as_float32(bm.closed_loop, {}))
+_RUN[np.dtype(np.float32)] = numba.njit(parallel=True, fastmath=False)(
+    _as_float32(_run_py, {"_rhs": _rhs32}))
+
+
+def simulate_batch(q0, p, dt, n_steps, save_every=None, dtype=np.float64):
+    """RK4 of a batch ``q0`` (B, 8) [State order] in ``dtype`` (float64 or float32);
+    returns ``(final (B, 8), saved)`` with ``saved`` of shape
+    (B, n_steps // save_every + 1, 8) (only the start and the end when ``save_every``
+    is None)."""
+    dtype = np.dtype(dtype)
+    q0 = np.ascontiguousarray(q0, dtype=dtype)
     se = n_steps if save_every is None else int(save_every)
-    saved = np.empty((q0.shape[0], n_steps // se + 1, 8))
-    return _run(q0, p, float(dt), int(n_steps), se, saved), saved
+    saved = np.empty((q0.shape[0], n_steps // se + 1, 8), dtype=dtype)
+    final = _RUN[dtype](q0, np.asarray(p, dtype=dtype), dtype.type(dt), int(n_steps), se, saved)
+    return final, saved
 
 
 def threads() -> int:

@@ -18,6 +18,8 @@ NumPy loop at B = 4096):
   divides several terms is inverted once (7 divisions per evaluation).
 
 No metrics and no divergence checks (auvjax computes both), which favours NumPy.
+Float64 or float32 (every buffer in that dtype; the Python-float constants are weak
+scalars under NumPy 2's promotion rules, so they do not promote).
 
     python benchmarks/numpy_baseline.py [--B 4096] [--steps 300]
 
@@ -51,7 +53,7 @@ class Loop:
     """The closed loop for a batch of ``B`` runs with parameters ``p``
     (:func:`baseline_model.params`): buffers and constants, allocated once."""
 
-    def __init__(self, p, B: int):
+    def __init__(self, p, B: int, dtype=np.float64):
         self.B = B
         P = dict(zip(bm.PARAM_NAMES, (float(c) for c in p)))
         self.P = P
@@ -64,20 +66,20 @@ class Loop:
             M[2 + j, :4] = [c[1], 2 * c[2], 3 * c[3], 4 * c[4]]
             M[4 + j, :3] = [2 * c[2], 6 * c[3], 12 * c[4]]
             M[6 + j, :2] = [6 * c[3], 24 * c[4]]
-        self.M = M
-        self.x4, self.y4 = 24.0 * a[4], 24.0 * b[4]
-        self.E = np.ones((5, B))
-        self.G = np.empty((8, B))  # path rows
+        self.M = M.astype(dtype)
+        self.x4, self.y4 = 24.0 * a[4], 24.0 * b[4]  # Python floats: weak scalars (NEP 50)
+        self.E = np.ones((5, B), dtype)
+        self.G = np.empty((8, B), dtype)  # path rows
         for name in _SCRATCH:
-            setattr(self, name, np.empty(B))
-        self.ang = np.empty((2, B))  # (psi, pi/2 sat(z)) then (mid, half)
-        self.sin2, self.cos2 = np.empty((2, B)), np.empty((2, B))
-        self.cbsb = np.empty((2, B))
-        self.Y3, self.X3, self.A3 = np.empty((3, B)), np.empty((3, B)), np.empty((3, B))
+            setattr(self, name, np.empty(B, dtype))
+        self.ang = np.empty((2, B), dtype)  # (psi, pi/2 sat(z)) then (mid, half)
+        self.sin2, self.cos2 = np.empty((2, B), dtype), np.empty((2, B), dtype)
+        self.cbsb = np.empty((2, B), dtype)
+        self.Y3, self.X3, self.A3 = np.empty((3, B), dtype), np.empty((3, B), dtype), np.empty((3, B), dtype)
         self.mask = np.empty(B, dtype=bool)
-        self.stage = np.empty((8, B))
-        self.tmp8 = np.empty((8, B))
-        self.k = [np.empty((8, B)) for _ in range(4)]
+        self.stage = np.empty((8, B), dtype)
+        self.tmp8 = np.empty((8, B), dtype)
+        self.k = [np.empty((8, B), dtype) for _ in range(4)]
 
     def rhs(self, q, out):
         """``out[:] = dq/dt`` for ``q`` of shape ``(8, B)`` (rows in State order)."""
@@ -363,12 +365,13 @@ class Loop:
         return q
 
 
-def simulate_batch(q0, p, dt, n_steps, save_every=None):
-    """RK4 of a batch ``q0`` (B, 8) [State order]; returns ``(final (B, 8), saved)``
-    with ``saved`` of shape (B, n_steps // save_every + 1, 8) (only the start and the
-    end when ``save_every`` is None)."""
-    q0 = np.asarray(q0, dtype=np.float64)
-    loop = Loop(p, q0.shape[0])
+def simulate_batch(q0, p, dt, n_steps, save_every=None, dtype=np.float64):
+    """RK4 of a batch ``q0`` (B, 8) [State order] in ``dtype`` (float64 or float32);
+    returns ``(final (B, 8), saved)`` with ``saved`` of shape
+    (B, n_steps // save_every + 1, 8) (only the start and the end when ``save_every``
+    is None)."""
+    q0 = np.asarray(q0, dtype=dtype)
+    loop = Loop(p, q0.shape[0], dtype)
     q = np.ascontiguousarray(q0.T)
     se = n_steps if save_every is None else int(save_every)
     saved = [q.T.copy()]

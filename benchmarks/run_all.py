@@ -128,13 +128,20 @@ def section_baselines(a) -> dict:
     res = dict(horizon_s=horizon, check_horizon_s=check_h, repeats=repeats, sizes=sizes,
                numpy_steps=a.numpy_steps, checks={}, batch={}, ratios={})
     # 1. every baseline reproduces auvjax's trajectory, or nothing is timed
-    runs = {"numpy": lambda q0, p, dt, n, se: npb.simulate_batch(q0, p, dt, n, se)[1]}
+    runs = {"numpy": npb.simulate_batch}
     if nbb is not None:
-        runs["numba"] = lambda q0, p, dt, n, se: nbb.simulate_batch(q0, p, dt, n, se)[1]
-    for name, run in runs.items():
-        res["checks"][name] = rec = bc.check_baseline(name, run, horizon=check_h)
-        print(f"check {name}: max position difference {rec['max_position_difference_m']:.2e} m "
-              f"over {check_h:g} s (tolerance {rec['tolerance_m']:g} m)", flush=True)
+        runs["numba"] = nbb.simulate_batch
+    precs = ("float64",) if q else ("float64", "float32")
+    for name, sim in runs.items():
+        for prec in precs:
+            tol = bc.RK4_TOL if prec == "float64" else bc.F32_TOL
+            run = lambda q0, p, dt, n, se, sim=sim, prec=prec: sim(q0, p, dt, n, se, dtype=prec)[1]
+            key = f"{name} {prec}"
+            res["checks"][key] = rec = bc.check_baseline(key, run, horizon=check_h, tol=tol,
+                                                         precision=prec)
+            print(f"check {key}: max position difference from auvjax {prec} "
+                  f"{rec['max_position_difference_m']:.2e} m over {check_h:g} s (tolerance "
+                  f"{rec['tolerance_m']:g} m)", flush=True)
     res["numba_threads"] = nbb.threads() if nbb is not None else None
     sc = bc.scenario()
     p = bm.params(sc)
@@ -144,7 +151,7 @@ def section_baselines(a) -> dict:
         q0 = bc.initial_states(B)
         ini = bc.as_state(q0)
         impls = {}
-        for prec in ("float64",) if q else ("float64", "float32"):
+        for prec in precs:
             opts = aj.SimOptions(horizon=horizon, save_every=None, precision=prec)
             b = aj.run_batch(sc, opts, ini, chunk=B)  # compile
             bad = int(np.sum(b.diverged))
@@ -154,11 +161,15 @@ def section_baselines(a) -> dict:
                 raise RuntimeError(f"auvjax {prec}: {bad} runs diverged in the benchmark batch")
             impls[f"auvjax {prec}"] = (
                 lambda opts=opts: aj.run_batch(sc, opts, ini, chunk=B), n_steps)
-        if nbb is not None:
-            nbb.simulate_batch(q0, p, bc.DT, 2)  # compile
-            impls["numba float64"] = (lambda: nbb.simulate_batch(q0, p, bc.DT, n_steps), n_steps)
         np_steps = 10 if q else a.numpy_steps
-        impls["numpy float64"] = (lambda: npb.simulate_batch(q0, p, bc.DT, np_steps), np_steps)
+        for prec in precs:
+            if nbb is not None:
+                nbb.simulate_batch(q0, p, bc.DT, 2, dtype=prec)  # compile
+                impls[f"numba {prec}"] = (
+                    lambda prec=prec: nbb.simulate_batch(q0, p, bc.DT, n_steps, dtype=prec), n_steps)
+        for prec in precs:
+            impls[f"numpy {prec}"] = (
+                lambda prec=prec: npb.simulate_batch(q0, p, bc.DT, np_steps, dtype=prec), np_steps)
         rec = {k: dict(steps=s, wall_s=[], cpu_s=[]) for k, (_, s) in impls.items()}
         for rep in range(repeats):
             for name, (fn, steps) in impls.items():
@@ -175,8 +186,8 @@ def section_baselines(a) -> dict:
         rat = {}
         rate = lambda k, i: B * rec[k]["steps"] / rec[k]["wall_s"][i]
         for num in ("auvjax float64", "auvjax float32"):
-            for den in ("numpy float64", "numba float64"):
-                if num in rec and den in rec:
+            for den in (k for k in rec if not k.startswith("auvjax")):
+                if num in rec:
                     rat[f"{num} / {den}"] = spread(rate(num, i) / rate(den, i)
                                                    for i in range(repeats))
         res["ratios"][str(B)] = rat

@@ -45,28 +45,30 @@ def table_baselines(r) -> str:
              "The last column divides by the process's CPU time (all its threads) instead "
              "of the wall time: a view of the work done that depends less on the load of "
              "this shared machine.", "",
-             "| B | implementation | M traj-steps/s | auvjax / it | M traj-steps per CPU-second |",
-             "|---|---|---|---|---|"]
+             "| B | implementation | M traj-steps/s | auvjax float64 / it | auvjax float32 / it "
+             "| M traj-steps per CPU-second |", "|---|---|---|---|---|---|"]
     for B, rec in res["batch"].items():
         rat = res["ratios"][B]
         for name, x in rec.items():
-            s = x["steps_per_s"]
-            vs = ""
-            if not name.startswith("auvjax"):
-                vs = ", ".join(f"{num.split()[1]}: {rat[f'{num} / {name}']['median']:.2f}× "
-                               f"({rat[f'{num} / {name}']['min']:.2f}-"
-                               f"{rat[f'{num} / {name}']['max']:.2f})"
-                               for num in ("auvjax float64", "auvjax float32")
-                               if f"{num} / {name}" in rat)
-            c = x["cpu_steps_per_s"]
+            s, c = x["steps_per_s"], x["cpu_steps_per_s"]
+            cols = []
+            for num in ("auvjax float64", "auvjax float32"):
+                k = f"{num} / {name}"
+                cols.append(f"{rat[k]['median']:.2f}× ({rat[k]['min']:.2f}-{rat[k]['max']:.2f})"
+                            if k in rat else "")
             lines.append(f"| {B} | {name} | {_m(s)} ({s['min'] / 1e6:.3f}-{s['max'] / 1e6:.3f}) "
-                         f"| {vs} | {_m(c)} |")
-    lines += ["", "Before timing, each baseline's trajectory was checked against auvjax's "
-              "(float64, same runs):", "", "| baseline | runs | horizon | largest position "
-              "difference | tolerance |", "|---|---|---|---|---|"]
+                         f"| {cols[0]} | {cols[1]} | {_m(c)} |")
+    lines += ["", "Before timing, each baseline's trajectory was checked against auvjax's at "
+              "the same precision (same runs; in float32 round-off differs from step to step "
+              "between any two implementations, so the check there is loose, and both are "
+              "compared with auvjax float64 as well):", "",
+              "| baseline | runs | horizon | largest position difference from auvjax | "
+              "tolerance | from auvjax float64 (auvjax's own) |", "|---|---|---|---|---|---|"]
     for name, c in res["checks"].items():
+        f64 = (f"{c['vs_auvjax_float64_m']:.1e} m ({c['auvjax_vs_auvjax_float64_m']:.1e} m)"
+               if "vs_auvjax_float64_m" in c else "")
         lines.append(f"| {name} | {c['runs']} | {c['horizon_s']:g} s | "
-                     f"{c['max_position_difference_m']:.1e} m | {c['tolerance_m']:g} m |")
+                     f"{c['max_position_difference_m']:.1e} m | {c['tolerance_m']:g} m | {f64} |")
     if "solve_ivp" in res:
         v = res["solve_ivp"]
         r0 = v["runs"][0]
@@ -159,9 +161,10 @@ def readme_speed(stored) -> str:
            f"[benchmarks/README.md](benchmarks/README.md#against-the-baselines)), a float64 "
            f"batch runs {g('auvjax float64 / numpy float64'):.1f}× as fast as the fastest "
            f"vectorised NumPy loop we could write and {g('auvjax float64 / numba float64'):.1f}× "
-           f"as fast as a Numba loop over both cores; a float32 batch "
-           f"{g('auvjax float32 / numpy float64'):.1f}× and "
-           f"{g('auvjax float32 / numba float64'):.1f}× as fast as those (float64) loops.")
+           f"as fast as a Numba loop over both cores, both in float64; in float32, "
+           f"{g('auvjax float32 / numpy float32'):.1f}× and "
+           f"{g('auvjax float32 / numba float32'):.1f}× as fast as the same loops in float32 "
+           f"({g('auvjax float32 / numpy float64'):.1f}× NumPy float64).")
     if "solve_ivp" in res:
         txt += (f" Per 150 s trajectory the float64 batch is {res['solve_ivp']['ratio']:.0f}× "
                 f"faster than `solve_ivp` (RK45, rtol 1e-6) on a plain-float right-hand side.")

@@ -69,6 +69,24 @@ def test_numpy_baseline_follows_auvjax_trajectory():
     assert rec["passed"] and rec["max_position_difference_m"] <= bc.RK4_TOL
 
 
+def test_float32_loops_follow_auvjax_float32():
+    """The float32 NumPy (and Numba) loops against auvjax float32: the same closed loop,
+    up to float32 round-off, and as far from auvjax float64 as auvjax float32 is."""
+    loops = {"numpy": npb.simulate_batch}
+    try:
+        import numba_baseline as nbb
+
+        loops["numba"] = nbb.simulate_batch
+    except ImportError:
+        pass
+    for name, sim in loops.items():
+        rec = bc.check_baseline(
+            f"{name} float32", lambda q0, p, dt, n, se: sim(q0, p, dt, n, se, dtype="float32")[1],
+            horizon=H, tol=bc.F32_TOL, precision="float32")
+        assert rec["max_position_difference_m"] <= bc.F32_TOL
+        assert rec["vs_auvjax_float64_m"] <= 2 * rec["auvjax_vs_auvjax_float64_m"] + 1e-4
+
+
 def test_check_refuses_a_baseline_that_differs():
     """A 0.1 % change of one gain moves the trajectory far beyond the tolerance, so the
     check (which guards every timing) has teeth."""

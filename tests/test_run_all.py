@@ -33,7 +33,7 @@ def test_quick_run_stores_checked_results_and_the_machine(quick):
     m = rec["machine"]
     assert m["cpu_count"] >= 1 and len(m["load_avg_start"]) == 3 and m["devices"]
     res = rec["result"]
-    assert all(c["passed"] for c in res["checks"].values()) and "numpy" in res["checks"]
+    assert all(c["passed"] for c in res["checks"].values()) and "numpy float64" in res["checks"]
     for B, impls in res["batch"].items():
         assert {"auvjax float64", "numpy float64"} <= set(impls)
         for r in impls.values():
