@@ -87,7 +87,35 @@ def table_baselines(r) -> str:
                   f"(the batch's time per trajectory-step times the "
                   f"{round(v['horizon_s'] / 0.01)} steps of the run). RK45 and auvjax "
                   f"differ by {r0['final_position_vs_auvjax_m']:.1e} m at the end."]
+    lines += ["", *targets(res)]
     return "\n".join(lines)
+
+
+#: The speed targets of issue 14: (ratio key, target, what).
+TARGETS = (
+    ("auvjax float64 / numpy float64", 5.0, "float64 batch / vectorised NumPy float64"),
+    ("auvjax float32 / numpy float64", 10.0, "float32 batch / vectorised NumPy float64"),
+    ("auvjax float32 / numpy float32", 10.0, "float32 batch / vectorised NumPy float32"),
+    ("auvjax float64 / numba float64", 1.5, "float64 batch / Numba float64, both cores"),
+    ("auvjax float32 / numba float32", 1.5, "float32 batch / Numba float32, both cores"),
+)
+
+
+def targets(res) -> list:
+    """The speed targets against the measured medians, at B = 4096 if measured."""
+    B = "4096" if "4096" in res["ratios"] else next(iter(res["ratios"]))
+    rat = res["ratios"][B]
+    out = [f"Speed targets (issue 14) at B = {B}, medians of the within-repeat ratios:", "",
+           "| target | measured | met |", "|---|---|---|"]
+    for key, goal, what in TARGETS:
+        if key in rat:
+            m = rat[key]["median"]
+            out.append(f"| {what} ≥ {goal:g}× | {m:.2f}× | {'yes' if m >= goal else 'no'} |")
+    if "solve_ivp" in res:
+        m = res["solve_ivp"]["ratio"]
+        out.append(f"| float64 batch per 150 s trajectory / `solve_ivp` ≥ 50× | {m:.0f}× | "
+                   f"{'yes' if m >= 50 else 'no'} |")
+    return out
 
 
 def table_simulate(r) -> str:
@@ -164,7 +192,8 @@ def readme_speed(stored) -> str:
            f"as fast as a Numba loop over both cores, both in float64; in float32, "
            f"{g('auvjax float32 / numpy float32'):.1f}× and "
            f"{g('auvjax float32 / numba float32'):.1f}× as fast as the same loops in float32 "
-           f"({g('auvjax float32 / numpy float64'):.1f}× NumPy float64).")
+           f"({g('auvjax float32 / numpy float64'):.1f}× NumPy float64); throughput over a "
+           f"{res['horizon_s']:g} s horizon.")
     if "solve_ivp" in res:
         txt += (f" Per 150 s trajectory the float64 batch is {res['solve_ivp']['ratio']:.0f}× "
                 f"faster than `solve_ivp` (RK45, rtol 1e-6) on a plain-float right-hand side.")
