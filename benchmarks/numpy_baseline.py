@@ -75,7 +75,7 @@ class Loop:
         self.ang = np.empty((2, B), dtype)  # (psi, pi/2 sat(z)) then (mid, half)
         self.sin2, self.cos2 = np.empty((2, B), dtype), np.empty((2, B), dtype)
         self.cbsb = np.empty((2, B), dtype)
-        self.Y3, self.X3, self.A3 = np.empty((3, B), dtype), np.empty((3, B), dtype), np.empty((3, B), dtype)
+        self.Y3, self.X3, self.A3 = (np.empty((3, B), dtype) for _ in range(3))
         self.mask = np.empty(B, dtype=bool)
         self.stage = np.empty((8, B), dtype)
         self.tmp8 = np.empty((8, B), dtype)
@@ -187,7 +187,8 @@ class Loop:
         mul(d_u, u, out=t2); add(t1, t2, out=t.tau_u)
         tau_u = t.tau_u
         mul(v_t, cb, out=t.uu); mul(v_t, sb, out=t.vv)
-        # f_b = -(m_v/m_u r sb^2 + m_u/m_v r cb^2) + ((-X_u - X_uu|uu|)/m_u - (-Y_v - Y_vv|vv|)/m_v) sb cb
+        # f_b = -(m_v/m_u r sb^2 + m_u/m_v r cb^2)
+        #       + ((-X_u - X_uu|uu|)/m_u - (-Y_v - Y_vv|vv|)/m_v) sb cb
         mul(sb, sb, out=t1); mul(t1, r, out=t1); mul(t1, m_v / m_u, out=t1)
         mul(cb, cb, out=t2); mul(t2, r, out=t2); mul(t2, m_u / m_v, out=t2)
         add(t1, t2, out=t3)
@@ -238,7 +239,8 @@ class Loop:
         c_dot = t.c_dot
         mul(t.d2c_ds2, s_dot, out=t1); mul(t1, s_dot, out=t1)
         mul(t.dc_ds, s_ddot, out=t2); add(t1, t2, out=t.c_ddot)
-        # y_e_ddot = -(c_dot s_dot + c_c s_ddot) x_e - c_c s_dot x_e_dot + v_t_dot s_e + v_t c_e psi_e_dot
+        # y_e_ddot = -(c_dot s_dot + c_c s_ddot) x_e - c_c s_dot x_e_dot
+        #            + v_t_dot s_e + v_t c_e psi_e_dot
         mul(c_dot, s_dot, out=t1); mul(c_c, s_ddot, out=t2); add(t1, t2, out=t1)
         mul(t1, x_e, out=t1); np.negative(t1, out=t1)
         mul(t3, x_e_dot, out=t2); sub(t1, t2, out=t1)
@@ -257,7 +259,8 @@ class Loop:
         mul(Delta, y_e_dot, out=t1); mul(y_e, t3, out=t2); sub(t2, t1, out=t1)
         mul(t1, iN, out=t.psi_los_dot)
         psi_los_dot = t.psi_los_dot
-        # psi_los_ddot = -(Delta y_e_ddot - y_e D1 c_ddot)/N - 2 psi_los_dot (y_e y_e_dot + Delta Delta_dot)/N
+        # psi_los_ddot = -(Delta y_e_ddot - y_e D1 c_ddot)/N
+        #                - 2 psi_los_dot (y_e y_e_dot + Delta Delta_dot)/N
         mul(D1, t.c_ddot, out=t2); mul(y_e, t2, out=t2)
         mul(Delta, t.y_e_ddot, out=t1); sub(t2, t1, out=t1)
         mul(y_e, y_e_dot, out=t2); mul(Delta, t3, out=t3); add(t2, t3, out=t2)
@@ -326,7 +329,8 @@ class Loop:
         mul(t3, t.S, out=t1); sub(psi_los_dot, t1, out=t1)
         mul(psi_t, k2, out=t2); sub(t1, t2, out=t1); sub(t1, beta_dot, out=t1)
         mul(c_c, s_dot, out=t2); add(t1, t2, out=t.r_d)
-        # rdd0 = psi_los_ddot - T_dot - k2 (psi_e_dot - psi_los_dot) - bdd + c_dot s_dot + c_c s_ddot
+        # rdd0 = psi_los_ddot - T_dot - k2 (psi_e_dot - psi_los_dot) - bdd
+        #        + c_dot s_dot + c_c s_ddot
         sub(t.psi_los_ddot, t.T_dot, out=t1)
         sub(psi_e_dot, psi_los_dot, out=t2); mul(t2, k2, out=t2); sub(t1, t2, out=t1)
         sub(t1, t.bdd, out=t1)

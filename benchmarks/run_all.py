@@ -7,12 +7,14 @@
 
 Sections (``--only``; default: baselines, simulate, montecarlo):
 
-- ``baselines``: auvjax float64 and float32 (float64 only with ``--quick``) batches (``auvjax.run_batch``, all devices,
+- ``baselines``: auvjax float64 and float32 (float64 only with ``--quick``) batches
+  (``auvjax.run_batch``, all devices,
   one chunk) side by side with the vectorised NumPy loop, the Numba loop and
   ``solve_ivp`` (``numpy_baseline.py``, ``numba_baseline.py``, ``scipy_baseline.py``),
   each checked against auvjax's trajectory first (``baseline_check.py``). Each repeat
   times every implementation once, one after the other, so the ratios are taken within
   a repeat; the tables give medians and the min-max spread.
+- ``horizon``: the Numba loop over the timed window against the whole 150 s run.
 - ``simulate``: wall time of ``auvjax simulate`` (the paper, 150 s), three runs in a row.
 - ``montecarlo``: ``auvjax montecarlo --n 10000`` (150 s, default precision): wall time,
   compile, throughput, peak RSS.
@@ -166,7 +168,8 @@ def section_baselines(a) -> dict:
             if nbb is not None:
                 nbb.simulate_batch(q0, p, bc.DT, 2, dtype=prec)  # compile
                 impls[f"numba {prec}"] = (
-                    lambda prec=prec: nbb.simulate_batch(q0, p, bc.DT, n_steps, dtype=prec), n_steps)
+                    lambda prec=prec: nbb.simulate_batch(q0, p, bc.DT, n_steps, dtype=prec),
+                    n_steps)
         for prec in precs:
             impls[f"numpy {prec}"] = (
                 lambda prec=prec: npb.simulate_batch(q0, p, bc.DT, np_steps, dtype=prec), np_steps)
@@ -210,6 +213,33 @@ def section_baselines(a) -> dict:
               f"{statistics.median(per_traj) * 1e3:.2f} ms per trajectory -> "
               f"{ivp['ratio']:.0f}x", flush=True)
     return res
+
+
+def section_horizon(a) -> dict:
+    """Numba's cost per step over the first ``--horizon`` seconds against the whole
+    150 s run (one run each, B = the first size): its scalar branches skip a few
+    transcendentals once sat() clips in (29) and once psi_e ~ psi_los (the series of
+    sinc), so a short window may understate it; auvjax and NumPy compute every branch."""
+    import numba_baseline as nbb
+
+    import baseline_check as bc
+    import baseline_model as bm
+
+    B = 256 if a.quick else int(a.sizes.split(",")[0])
+    q0, p = bc.initial_states(B), bm.params(bc.scenario())
+    out = {}
+    for prec in ("float64", "float32"):
+        nbb.simulate_batch(q0, p, bc.DT, 2, dtype=prec)  # compile
+        rec = {}
+        for h in ((0.5, 5.0) if a.quick else (a.horizon, 150.0)):
+            n = round(h / bc.DT)
+            _, wall, cpu = _timed(lambda: nbb.simulate_batch(q0, p, bc.DT, n, dtype=prec))
+            rec[f"{h:g}"] = dict(wall_s=wall, cpu_s=cpu, steps_per_s=B * n / wall,
+                                 cpu_steps_per_s=B * n / cpu)
+            print(f"numba {prec} B={B} over {h:g} s: {B * n / wall / 1e6:.3f} M traj-steps/s "
+                  f"({B * n / cpu / 1e6:.3f} per CPU-second)", flush=True)
+        out[prec] = rec
+    return dict(B=B, runs=out)
 
 
 # --- command-line sections (subprocesses) ---------------------------------------------
@@ -296,9 +326,9 @@ def section_tune(a) -> dict:
                 gains=gains.get("values"), cmd=r["cmd"])
 
 
-SECTIONS = dict(baselines=section_baselines, simulate=section_simulate,
-                montecarlo=section_montecarlo, core=section_core, envelope=section_envelope,
-                tune=section_tune)
+SECTIONS = dict(baselines=section_baselines, horizon=section_horizon,
+                simulate=section_simulate, montecarlo=section_montecarlo, core=section_core,
+                envelope=section_envelope, tune=section_tune)
 
 
 def main(argv=None):

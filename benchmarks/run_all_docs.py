@@ -8,7 +8,8 @@ import json
 import os
 import re
 
-ALL_SECTIONS = ("baselines", "simulate", "montecarlo", "core", "envelope", "tune")
+ALL_SECTIONS = ("baselines", "horizon", "simulate", "montecarlo", "core", "envelope",
+                "tune")
 
 
 # --- tables ----------------------------------------------------------------------------
@@ -118,6 +119,22 @@ def targets(res) -> list:
     return out
 
 
+def table_horizon(r) -> str:
+    res = r["result"]
+    parts = []
+    for prec, rec in res["runs"].items():
+        (h0, a), (h1, b) = list(rec.items())
+        parts.append(f"{prec}: {a['steps_per_s'] / 1e6:.3f} M traj-steps/s over the first "
+                     f"{h0} s, {b['steps_per_s'] / 1e6:.3f} M over {h1} s "
+                     f"({b['cpu_steps_per_s'] / a['cpu_steps_per_s']:.2f}× per CPU-second)")
+    return (f"The Numba loop's scalar branches skip a few transcendentals late in a run "
+            f"(sat() clipped in (29), the series of sinc near convergence), so its cost per "
+            f"step over a short window may differ from the whole run's. One run each at "
+            f"B = {res['B']} (`run_all.py --only horizon`, "
+            f"[`results/run_all/horizon.json`](results/run_all/horizon.json); "
+            f"{machine_line(r['machine'])}): " + "; ".join(parts) + ".")
+
+
 def table_simulate(r) -> str:
     res, mach = r["result"], r["machine"]
     w = ", ".join(f"{x:.1f} s" for x in res["wall_s"])
@@ -200,7 +217,8 @@ def readme_speed(stored) -> str:
     return txt
 
 
-TABLES = dict(baselines=table_baselines, simulate=table_simulate, montecarlo=table_montecarlo,
+TABLES = dict(baselines=table_baselines, horizon=table_horizon, simulate=table_simulate,
+              montecarlo=table_montecarlo,
               core=table_core, tune=table_tune, envelope=table_envelope)
 
 
@@ -217,7 +235,8 @@ def load_stored(out) -> dict:
 
 def replace_between(text: str, name: str, body: str) -> str:
     """Replace what lies between ``<!-- run_all:name -->`` and ``<!-- /run_all:name -->``."""
-    pat = re.compile(rf"(<!-- run_all:{re.escape(name)} -->\n).*?(\n<!-- /run_all:{re.escape(name)} -->)",
+    n = re.escape(name)
+    pat = re.compile(rf"(<!-- run_all:{n} -->\n).*?(\n<!-- /run_all:{n} -->)",
                      re.S)
     if not pat.search(text):
         return text

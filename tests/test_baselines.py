@@ -103,8 +103,8 @@ def test_numba_baseline_follows_auvjax_trajectory():
     pytest.importorskip("numba")
     import numba_baseline as nbb
 
-    rec = bc.check_baseline("numba", lambda q0, p, dt, n, se: nbb.simulate_batch(q0, p, dt, n, se)[1],
-                            horizon=H)
+    rec = bc.check_baseline(
+        "numba", lambda q0, p, dt, n, se: nbb.simulate_batch(q0, p, dt, n, se)[1], horizon=H)
     assert rec["max_position_difference_m"] <= bc.RK4_TOL
 
 
