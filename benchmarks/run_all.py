@@ -20,6 +20,10 @@ Sections (``--only``; default: baselines, simulate, montecarlo):
   compile, throughput, peak RSS.
 - ``core``: ``bench_core.py`` (single run, compile, gradient).
 - ``envelope``: ``envelope.py --n 10000`` (writes results/envelope.{json,png} itself).
+- ``step_cost``, ``trig``, ``cli``: helper E2's ``bench_step_cost.py`` (transcendental
+  and FLOP counts per step, library trig against the default), ``bench_trig.py``
+  (throughput, library against polynomial trig) and ``bench_cli.py`` (``auvjax
+  simulate`` without and with the compilation cache), their JSON stored whole.
 - ``tune``: ``auvjax tune`` with its defaults (only when named: ``--only tune``).
 
 Each section writes ``OUT/run_all/<section>.json`` with the machine it ran on (CPU
@@ -47,6 +51,7 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, HERE)
+sys.path.insert(0, ROOT)  # this tree's auvjax, not another checkout's editable install
 
 DEFAULT_SECTIONS = ("baselines", "simulate", "montecarlo")
 from run_all_docs import ALL_SECTIONS, machine_line, write_docs  # noqa: E402
@@ -77,8 +82,10 @@ def machine() -> dict:
     import jax
     import numpy as np
 
+    import auvjax
+
     devs = jax.devices()
-    rec = dict(cpu_model=_cpu_model(), cpu_count=os.cpu_count(),
+    rec = dict(auvjax_path=os.path.dirname(auvjax.__file__), cpu_model=_cpu_model(), cpu_count=os.cpu_count(),
                usable_cores=len(os.sched_getaffinity(0)), load_avg_start=os.getloadavg(),
                platform=platform.platform(), python=platform.python_version(),
                jax=jax.__version__, numpy=np.__version__,
@@ -326,7 +333,34 @@ def section_tune(a) -> dict:
                 gains=gains.get("values"), cmd=r["cmd"])
 
 
-SECTIONS = dict(baselines=section_baselines, horizon=section_horizon,
+def _script(script, args, env_extra=None) -> dict:
+    """Run ``benchmarks/<script> ARGS --out FILE`` (this tree on the path); its JSON."""
+    path = os.path.join(tempfile.mkdtemp(prefix="run_all_"), "out.json")
+    env = dict(_env(), **(env_extra or {}))
+    r = _run_cmd([sys.executable, os.path.join(HERE, script), *args, "--out", path], env)
+    with open(path) as fh:
+        return dict(result=json.load(fh), wall_s=r["wall_s"], cmd=r["cmd"], env=env_extra)
+
+
+def section_step_cost(a) -> dict:
+    """``bench_step_cost.py`` (E2): transcendental and FLOP counts per step, for each
+    trig mode (XLA's library functions: before; the default: after)."""
+    return _script("bench_step_cost.py", ["--batch", "256" if a.quick else "1024"])
+
+
+def section_trig(a) -> dict:
+    """``bench_trig.py`` (E2): throughput with library against polynomial trig."""
+    args = (["--batch", "512", "--horizon", "2", "--repeats", "1"] if a.quick else
+            ["--batch", "4096", "--horizon", "20", "--repeats", str(a.repeats)])
+    return _script("bench_trig.py", args)
+
+
+def section_cli(a) -> dict:
+    """``bench_cli.py`` (E2): ``auvjax simulate`` without the cache, then twice with it."""
+    return _script("bench_cli.py", ["--repeats", "1" if a.quick else str(a.repeats)])
+
+
+SECTIONS = dict(step_cost=section_step_cost, trig=section_trig, cli=section_cli, baselines=section_baselines, horizon=section_horizon,
                 simulate=section_simulate, montecarlo=section_montecarlo, core=section_core,
                 envelope=section_envelope, tune=section_tune)
 

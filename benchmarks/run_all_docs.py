@@ -9,7 +9,7 @@ import os
 import re
 
 ALL_SECTIONS = ("baselines", "horizon", "simulate", "montecarlo", "core", "envelope",
-                "tune")
+                "tune", "step_cost", "trig", "cli")
 
 
 # --- tables ----------------------------------------------------------------------------
@@ -217,7 +217,54 @@ def readme_speed(stored) -> str:
     return txt
 
 
-TABLES = dict(baselines=table_baselines, horizon=table_horizon, simulate=table_simulate,
+def _flat(d, prefix="", depth=2):
+    """``key: value`` pairs of the numbers in a nested dict (two levels)."""
+    out = []
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict) and depth > 1:
+            out += _flat(v, key + ".", depth - 1)
+        elif isinstance(v, (int, float)) and not isinstance(v, bool):
+            out.append(f"`{key}` {v:.4g}")
+    return out
+
+
+def table_step_cost(r) -> str:
+    res = r["result"]["result"]
+    lines = [f"Per trajectory and RK4 step (4 evaluations), from `bench_step_cost.py` via "
+             f"`run_all.py --only step_cost` ([`results/run_all/step_cost.json`]"
+             f"(results/run_all/step_cost.json); {machine_line(r['machine'])}); "
+             f"{res.get('modes', '')}:", "",
+             "| trig mode | precision | FLOP (XLA cost analysis) | transcendentals (cost "
+             "analysis) | transcendental ops in the optimised HLO |", "|---|---|---|---|---|"]
+    for mode, per in res.items():
+        if not isinstance(per, dict) or "float64" not in per:
+            continue
+        for prec, x in per.items():
+            st = x.get("rk4_step", {})
+            lines.append(f"| {mode} | {prec} | {st.get('cost_flops', float('nan')):.0f} | "
+                         f"{st.get('cost_transcendentals', float('nan')):.0f} | "
+                         f"{st.get('hlo_transcendentals', float('nan')):.0f} |")
+    return "\n".join(lines)
+
+
+def table_script(name):
+    def table(r) -> str:
+        res = r["result"]
+        parts = [("", res)]
+        lines = []
+        for label, sub in parts:
+            body = sub["result"].get("summary", sub["result"])
+            items = _flat(body)[:40]
+            lines.append(f"{label + ': ' if label else ''}" + "; ".join(items) + ".")
+        return (f"`run_all.py --only {name}` "
+                f"([`results/run_all/{name}.json`](results/run_all/{name}.json); "
+                f"{machine_line(r['machine'])}): " + " ".join(lines))
+    return table
+
+
+TABLES = dict(step_cost=table_step_cost, trig=table_script("trig"),
+              cli=table_script("cli"), baselines=table_baselines, horizon=table_horizon, simulate=table_simulate,
               montecarlo=table_montecarlo,
               core=table_core, tune=table_tune, envelope=table_envelope)
 
