@@ -82,10 +82,12 @@ def machine() -> dict:
     import jax
     import numpy as np
 
+    import inspect
+
     import auvjax
 
     devs = jax.devices()
-    rec = dict(auvjax_path=os.path.dirname(auvjax.__file__), cpu_model=_cpu_model(), cpu_count=os.cpu_count(),
+    rec = dict(auvjax_path=os.path.dirname(inspect.getfile(auvjax)), cpu_model=_cpu_model(), cpu_count=os.cpu_count(),
                usable_cores=len(os.sched_getaffinity(0)), load_avg_start=os.getloadavg(),
                platform=platform.platform(), python=platform.python_version(),
                jax=jax.__version__, numpy=np.__version__,
