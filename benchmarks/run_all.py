@@ -148,8 +148,13 @@ def section_baselines(a) -> dict:
             tol = bc.RK4_TOL if prec == "float64" else bc.F32_TOL
             run = lambda q0, p, dt, n, se, sim=sim, prec=prec: sim(q0, p, dt, n, se, dtype=prec)[1]
             key = f"{name} {prec}"
-            res["checks"][key] = rec = bc.check_baseline(key, run, horizon=check_h, tol=tol,
-                                                         precision=prec)
+            try:
+                rec = bc.check_baseline(key, run, horizon=check_h, tol=tol, precision=prec)
+            except bc.BaselineMismatch as exc:  # recorded, and this one is not timed
+                print(f"check {key} FAILED: {exc}", flush=True)
+                res["checks"][key] = dict(name=key, passed=False, error=str(exc))
+                continue
+            res["checks"][key] = rec
             print(f"check {key}: max position difference from auvjax {prec} "
                   f"{rec['max_position_difference_m']:.2e} m over {check_h:g} s (tolerance "
                   f"{rec['tolerance_m']:g} m)", flush=True)
@@ -176,10 +181,14 @@ def section_baselines(a) -> dict:
         for prec in precs:
             if nbb is not None:
                 nbb.simulate_batch(q0, p, bc.DT, 2, dtype=prec)  # compile
+                if not res["checks"].get(f"numba {prec}", {}).get("passed"):
+                    continue
                 impls[f"numba {prec}"] = (
                     lambda prec=prec: nbb.simulate_batch(q0, p, bc.DT, n_steps, dtype=prec),
                     n_steps)
         for prec in precs:
+            if not res["checks"].get(f"numpy {prec}", {}).get("passed"):
+                continue
             impls[f"numpy {prec}"] = (
                 lambda prec=prec: npb.simulate_batch(q0, p, bc.DT, np_steps, dtype=prec), np_steps)
         rec = {k: dict(steps=s, wall_s=[], cpu_s=[]) for k, (_, s) in impls.items()}

@@ -66,6 +66,9 @@ def table_baselines(r) -> str:
               "| baseline | runs | horizon | largest position difference from auvjax | "
               "tolerance | from auvjax float64 (auvjax's own) |", "|---|---|---|---|---|---|"]
     for name, c in res["checks"].items():
+        if not c.get("passed"):
+            lines.append(f"| {name} | | | FAILED, not timed: {c.get('error', '')} | | |")
+            continue
         f64 = (f"{c['vs_auvjax_float64_m']:.1e} m ({c['auvjax_vs_auvjax_float64_m']:.1e} m)"
                if "vs_auvjax_float64_m" in c else "")
         lines.append(f"| {name} | {c['runs']} | {c['horizon_s']:g} s | "
