@@ -7,25 +7,31 @@
 
 Sections (``--only``; default: baselines, simulate, montecarlo):
 
-- ``baselines``: auvjax float64 and float32 (float64 only with ``--quick``) batches (``auvjax.run_batch``, all devices,
+- ``baselines``: auvjax float64 and float32 (float64 only with ``--quick``) batches
+  (``auvjax.run_batch``, all devices,
   one chunk) side by side with the vectorised NumPy loop, the Numba loop and
   ``solve_ivp`` (``numpy_baseline.py``, ``numba_baseline.py``, ``scipy_baseline.py``),
   each checked against auvjax's trajectory first (``baseline_check.py``). Each repeat
   times every implementation once, one after the other, so the ratios are taken within
   a repeat; the tables give medians and the min-max spread.
+- ``horizon``: the Numba loop over the timed window against the whole 150 s run.
 - ``simulate``: wall time of ``auvjax simulate`` (the paper, 150 s), three runs in a row.
 - ``montecarlo``: ``auvjax montecarlo --n 10000`` (150 s, default precision): wall time,
   compile, throughput, peak RSS.
 - ``core``: ``bench_core.py`` (single run, compile, gradient).
 - ``envelope``: ``envelope.py --n 10000`` (writes results/envelope.{json,png} itself).
+- ``step_cost``, ``trig``, ``cli``: helper E2's ``bench_step_cost.py`` (transcendental
+  and FLOP counts per step, library trig against the default), ``bench_trig.py``
+  (throughput, library against polynomial trig) and ``bench_cli.py`` (``auvjax
+  simulate`` without and with the compilation cache), their JSON stored whole.
 - ``tune``: ``auvjax tune`` with its defaults (only when named: ``--only tune``).
 
 Each section writes ``OUT/run_all/<section>.json`` with the machine it ran on (CPU
 model, cores, load average at start and end, JAX version and devices, the device kind
 on a GPU, the commit). Then ``OUT/run_all/summary.md`` and the tables between the
 ``<!-- run_all:NAME -->`` markers of ``benchmarks/README.md`` and ``README.md`` are
-rewritten from every stored section result (``--docs ROOT`` chooses the tree; with
-``--quick`` the documents are left alone unless ``--docs`` is given).
+rewritten from every stored section result (``--docs ROOT`` chooses the tree). A
+smoke-size (``--quick``) result reaches the documents only when ``--docs`` is given.
 """
 
 from __future__ import annotations
@@ -45,6 +51,7 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, HERE)
+sys.path.insert(0, ROOT)  # this tree's auvjax, not another checkout's editable install
 
 DEFAULT_SECTIONS = ("baselines", "simulate", "montecarlo")
 from run_all_docs import ALL_SECTIONS, machine_line, write_docs  # noqa: E402
@@ -75,8 +82,12 @@ def machine() -> dict:
     import jax
     import numpy as np
 
+    import inspect
+
+    import auvjax
+
     devs = jax.devices()
-    rec = dict(cpu_model=_cpu_model(), cpu_count=os.cpu_count(),
+    rec = dict(auvjax_path=os.path.dirname(inspect.getfile(auvjax)), cpu_model=_cpu_model(), cpu_count=os.cpu_count(),
                usable_cores=len(os.sched_getaffinity(0)), load_avg_start=os.getloadavg(),
                platform=platform.platform(), python=platform.python_version(),
                jax=jax.__version__, numpy=np.__version__,
@@ -128,13 +139,25 @@ def section_baselines(a) -> dict:
     res = dict(horizon_s=horizon, check_horizon_s=check_h, repeats=repeats, sizes=sizes,
                numpy_steps=a.numpy_steps, checks={}, batch={}, ratios={})
     # 1. every baseline reproduces auvjax's trajectory, or nothing is timed
-    runs = {"numpy": lambda q0, p, dt, n, se: npb.simulate_batch(q0, p, dt, n, se)[1]}
+    runs = {"numpy": npb.simulate_batch}
     if nbb is not None:
-        runs["numba"] = lambda q0, p, dt, n, se: nbb.simulate_batch(q0, p, dt, n, se)[1]
-    for name, run in runs.items():
-        res["checks"][name] = rec = bc.check_baseline(name, run, horizon=check_h)
-        print(f"check {name}: max position difference {rec['max_position_difference_m']:.2e} m "
-              f"over {check_h:g} s (tolerance {rec['tolerance_m']:g} m)", flush=True)
+        runs["numba"] = nbb.simulate_batch
+    precs = ("float64",) if q else ("float64", "float32")
+    for name, sim in runs.items():
+        for prec in precs:
+            tol = bc.RK4_TOL if prec == "float64" else bc.F32_TOL
+            run = lambda q0, p, dt, n, se, sim=sim, prec=prec: sim(q0, p, dt, n, se, dtype=prec)[1]
+            key = f"{name} {prec}"
+            try:
+                rec = bc.check_baseline(key, run, horizon=check_h, tol=tol, precision=prec)
+            except bc.BaselineMismatch as exc:  # recorded, and this one is not timed
+                print(f"check {key} FAILED: {exc}", flush=True)
+                res["checks"][key] = dict(name=key, passed=False, error=str(exc))
+                continue
+            res["checks"][key] = rec
+            print(f"check {key}: max position difference from auvjax {prec} "
+                  f"{rec['max_position_difference_m']:.2e} m over {check_h:g} s (tolerance "
+                  f"{rec['tolerance_m']:g} m)", flush=True)
     res["numba_threads"] = nbb.threads() if nbb is not None else None
     sc = bc.scenario()
     p = bm.params(sc)
@@ -144,7 +167,7 @@ def section_baselines(a) -> dict:
         q0 = bc.initial_states(B)
         ini = bc.as_state(q0)
         impls = {}
-        for prec in ("float64",) if q else ("float64", "float32"):
+        for prec in precs:
             opts = aj.SimOptions(horizon=horizon, save_every=None, precision=prec)
             b = aj.run_batch(sc, opts, ini, chunk=B)  # compile
             bad = int(np.sum(b.diverged))
@@ -154,11 +177,20 @@ def section_baselines(a) -> dict:
                 raise RuntimeError(f"auvjax {prec}: {bad} runs diverged in the benchmark batch")
             impls[f"auvjax {prec}"] = (
                 lambda opts=opts: aj.run_batch(sc, opts, ini, chunk=B), n_steps)
-        if nbb is not None:
-            nbb.simulate_batch(q0, p, bc.DT, 2)  # compile
-            impls["numba float64"] = (lambda: nbb.simulate_batch(q0, p, bc.DT, n_steps), n_steps)
         np_steps = 10 if q else a.numpy_steps
-        impls["numpy float64"] = (lambda: npb.simulate_batch(q0, p, bc.DT, np_steps), np_steps)
+        for prec in precs:
+            if nbb is not None:
+                nbb.simulate_batch(q0, p, bc.DT, 2, dtype=prec)  # compile
+                if not res["checks"].get(f"numba {prec}", {}).get("passed"):
+                    continue
+                impls[f"numba {prec}"] = (
+                    lambda prec=prec: nbb.simulate_batch(q0, p, bc.DT, n_steps, dtype=prec),
+                    n_steps)
+        for prec in precs:
+            if not res["checks"].get(f"numpy {prec}", {}).get("passed"):
+                continue
+            impls[f"numpy {prec}"] = (
+                lambda prec=prec: npb.simulate_batch(q0, p, bc.DT, np_steps, dtype=prec), np_steps)
         rec = {k: dict(steps=s, wall_s=[], cpu_s=[]) for k, (_, s) in impls.items()}
         for rep in range(repeats):
             for name, (fn, steps) in impls.items():
@@ -175,8 +207,8 @@ def section_baselines(a) -> dict:
         rat = {}
         rate = lambda k, i: B * rec[k]["steps"] / rec[k]["wall_s"][i]
         for num in ("auvjax float64", "auvjax float32"):
-            for den in ("numpy float64", "numba float64"):
-                if num in rec and den in rec:
+            for den in (k for k in rec if not k.startswith("auvjax")):
+                if num in rec:
                     rat[f"{num} / {den}"] = spread(rate(num, i) / rate(den, i)
                                                    for i in range(repeats))
         res["ratios"][str(B)] = rat
@@ -199,6 +231,33 @@ def section_baselines(a) -> dict:
               f"{statistics.median(per_traj) * 1e3:.2f} ms per trajectory -> "
               f"{ivp['ratio']:.0f}x", flush=True)
     return res
+
+
+def section_horizon(a) -> dict:
+    """Numba's cost per step over the first ``--horizon`` seconds against the whole
+    150 s run (one run each, B = the first size): its scalar branches skip a few
+    transcendentals once sat() clips in (29) and once psi_e ~ psi_los (the series of
+    sinc), so a short window may understate it; auvjax and NumPy compute every branch."""
+    import numba_baseline as nbb
+
+    import baseline_check as bc
+    import baseline_model as bm
+
+    B = 256 if a.quick else int(a.sizes.split(",")[0])
+    q0, p = bc.initial_states(B), bm.params(bc.scenario())
+    out = {}
+    for prec in ("float64", "float32"):
+        nbb.simulate_batch(q0, p, bc.DT, 2, dtype=prec)  # compile
+        rec = {}
+        for h in ((0.5, 5.0) if a.quick else (a.horizon, 150.0)):
+            n = round(h / bc.DT)
+            _, wall, cpu = _timed(lambda: nbb.simulate_batch(q0, p, bc.DT, n, dtype=prec))
+            rec[f"{h:g}"] = dict(wall_s=wall, cpu_s=cpu, steps_per_s=B * n / wall,
+                                 cpu_steps_per_s=B * n / cpu)
+            print(f"numba {prec} B={B} over {h:g} s: {B * n / wall / 1e6:.3f} M traj-steps/s "
+                  f"({B * n / cpu / 1e6:.3f} per CPU-second)", flush=True)
+        out[prec] = rec
+    return dict(B=B, runs=out)
 
 
 # --- command-line sections (subprocesses) ---------------------------------------------
@@ -285,9 +344,36 @@ def section_tune(a) -> dict:
                 gains=gains.get("values"), cmd=r["cmd"])
 
 
-SECTIONS = dict(baselines=section_baselines, simulate=section_simulate,
-                montecarlo=section_montecarlo, core=section_core, envelope=section_envelope,
-                tune=section_tune)
+def _script(script, args, env_extra=None) -> dict:
+    """Run ``benchmarks/<script> ARGS --out FILE`` (this tree on the path); its JSON."""
+    path = os.path.join(tempfile.mkdtemp(prefix="run_all_"), "out.json")
+    env = dict(_env(), **(env_extra or {}))
+    r = _run_cmd([sys.executable, os.path.join(HERE, script), *args, "--out", path], env)
+    with open(path) as fh:
+        return dict(result=json.load(fh), wall_s=r["wall_s"], cmd=r["cmd"], env=env_extra)
+
+
+def section_step_cost(a) -> dict:
+    """``bench_step_cost.py`` (E2): transcendental and FLOP counts per step, for each
+    trig mode (XLA's library functions: before; the default: after)."""
+    return _script("bench_step_cost.py", ["--batch", "256" if a.quick else "1024"])
+
+
+def section_trig(a) -> dict:
+    """``bench_trig.py`` (E2): throughput with library against polynomial trig."""
+    args = (["--batch", "512", "--horizon", "2", "--repeats", "1"] if a.quick else
+            ["--batch", "4096", "--horizon", "20", "--repeats", str(a.repeats)])
+    return _script("bench_trig.py", args)
+
+
+def section_cli(a) -> dict:
+    """``bench_cli.py`` (E2): ``auvjax simulate`` without the cache, then twice with it."""
+    return _script("bench_cli.py", ["--repeats", "1" if a.quick else str(a.repeats)])
+
+
+SECTIONS = dict(step_cost=section_step_cost, trig=section_trig, cli=section_cli, baselines=section_baselines, horizon=section_horizon,
+                simulate=section_simulate, montecarlo=section_montecarlo, core=section_core,
+                envelope=section_envelope, tune=section_tune)
 
 
 def main(argv=None):
@@ -332,7 +418,7 @@ def main(argv=None):
                        section_wall_s=time.perf_counter() - t0)
             with open(os.path.join(a.out, "run_all", f"{name}.json"), "w") as fh:
                 json.dump(rec, fh, indent=1, default=float)
-    for path in write_docs(a.out, docs):
+    for path in write_docs(a.out, docs, allow_quick=a.docs is not None):
         print(f"rewrote the tables of {path}")
     print(f"results in {os.path.join(a.out, 'run_all')}")
 

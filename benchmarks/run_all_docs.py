@@ -8,7 +8,8 @@ import json
 import os
 import re
 
-ALL_SECTIONS = ("baselines", "simulate", "montecarlo", "core", "envelope", "tune")
+ALL_SECTIONS = ("baselines", "horizon", "simulate", "montecarlo", "core", "envelope",
+                "tune", "step_cost", "trig", "cli")
 
 
 # --- tables ----------------------------------------------------------------------------
@@ -45,28 +46,33 @@ def table_baselines(r) -> str:
              "The last column divides by the process's CPU time (all its threads) instead "
              "of the wall time: a view of the work done that depends less on the load of "
              "this shared machine.", "",
-             "| B | implementation | M traj-steps/s | auvjax / it | M traj-steps per CPU-second |",
-             "|---|---|---|---|---|"]
+             "| B | implementation | M traj-steps/s | auvjax float64 / it | auvjax float32 / it "
+             "| M traj-steps per CPU-second |", "|---|---|---|---|---|---|"]
     for B, rec in res["batch"].items():
         rat = res["ratios"][B]
         for name, x in rec.items():
-            s = x["steps_per_s"]
-            vs = ""
-            if not name.startswith("auvjax"):
-                vs = ", ".join(f"{num.split()[1]}: {rat[f'{num} / {name}']['median']:.2f}× "
-                               f"({rat[f'{num} / {name}']['min']:.2f}-"
-                               f"{rat[f'{num} / {name}']['max']:.2f})"
-                               for num in ("auvjax float64", "auvjax float32")
-                               if f"{num} / {name}" in rat)
-            c = x["cpu_steps_per_s"]
+            s, c = x["steps_per_s"], x["cpu_steps_per_s"]
+            cols = []
+            for num in ("auvjax float64", "auvjax float32"):
+                k = f"{num} / {name}"
+                cols.append(f"{rat[k]['median']:.2f}× ({rat[k]['min']:.2f}-{rat[k]['max']:.2f})"
+                            if k in rat else "")
             lines.append(f"| {B} | {name} | {_m(s)} ({s['min'] / 1e6:.3f}-{s['max'] / 1e6:.3f}) "
-                         f"| {vs} | {_m(c)} |")
-    lines += ["", "Before timing, each baseline's trajectory was checked against auvjax's "
-              "(float64, same runs):", "", "| baseline | runs | horizon | largest position "
-              "difference | tolerance |", "|---|---|---|---|---|"]
+                         f"| {cols[0]} | {cols[1]} | {_m(c)} |")
+    lines += ["", "Before timing, each baseline's trajectory was checked against auvjax's at "
+              "the same precision (same runs; in float32 round-off differs from step to step "
+              "between any two implementations, so the check there is loose, and both are "
+              "compared with auvjax float64 as well):", "",
+              "| baseline | runs | horizon | largest position difference from auvjax | "
+              "tolerance | from auvjax float64 (auvjax's own) |", "|---|---|---|---|---|---|"]
     for name, c in res["checks"].items():
+        if not c.get("passed"):
+            lines.append(f"| {name} | | | FAILED, not timed: {c.get('error', '')} | | |")
+            continue
+        f64 = (f"{c['vs_auvjax_float64_m']:.1e} m ({c['auvjax_vs_auvjax_float64_m']:.1e} m)"
+               if "vs_auvjax_float64_m" in c else "")
         lines.append(f"| {name} | {c['runs']} | {c['horizon_s']:g} s | "
-                     f"{c['max_position_difference_m']:.1e} m | {c['tolerance_m']:g} m |")
+                     f"{c['max_position_difference_m']:.1e} m | {c['tolerance_m']:g} m | {f64} |")
     if "solve_ivp" in res:
         v = res["solve_ivp"]
         r0 = v["runs"][0]
@@ -85,14 +91,58 @@ def table_baselines(r) -> str:
                   f"(the batch's time per trajectory-step times the "
                   f"{round(v['horizon_s'] / 0.01)} steps of the run). RK45 and auvjax "
                   f"differ by {r0['final_position_vs_auvjax_m']:.1e} m at the end."]
+    lines += ["", *targets(res)]
     return "\n".join(lines)
+
+
+#: The speed targets of issue 14: (ratio key, target, what).
+TARGETS = (
+    ("auvjax float64 / numpy float64", 5.0, "float64 batch / vectorised NumPy float64"),
+    ("auvjax float32 / numpy float64", 10.0, "float32 batch / vectorised NumPy float64"),
+    ("auvjax float32 / numpy float32", 10.0, "float32 batch / vectorised NumPy float32"),
+    ("auvjax float64 / numba float64", 1.5, "float64 batch / Numba float64, both cores"),
+    ("auvjax float32 / numba float32", 1.5, "float32 batch / Numba float32, both cores"),
+)
+
+
+def targets(res) -> list:
+    """The speed targets against the measured medians, at B = 4096 if measured."""
+    B = "4096" if "4096" in res["ratios"] else next(iter(res["ratios"]))
+    rat = res["ratios"][B]
+    out = [f"Speed targets (issue 14) at B = {B}, medians of the within-repeat ratios:", "",
+           "| target | measured | met |", "|---|---|---|"]
+    for key, goal, what in TARGETS:
+        if key in rat:
+            m = rat[key]["median"]
+            out.append(f"| {what} ≥ {goal:g}× | {m:.2f}× | {'yes' if m >= goal else 'no'} |")
+    if "solve_ivp" in res:
+        m = res["solve_ivp"]["ratio"]
+        out.append(f"| float64 batch per 150 s trajectory / `solve_ivp` ≥ 50× | {m:.0f}× | "
+                   f"{'yes' if m >= 50 else 'no'} |")
+    return out
+
+
+def table_horizon(r) -> str:
+    res = r["result"]
+    parts = []
+    for prec, rec in res["runs"].items():
+        (h0, a), (h1, b) = list(rec.items())
+        parts.append(f"{prec}: {a['steps_per_s'] / 1e6:.3f} M traj-steps/s over the first "
+                     f"{h0} s, {b['steps_per_s'] / 1e6:.3f} M over {h1} s "
+                     f"({b['cpu_steps_per_s'] / a['cpu_steps_per_s']:.2f}× per CPU-second)")
+    return (f"The Numba loop's scalar branches skip a few transcendentals late in a run "
+            f"(sat() clipped in (29), the series of sinc near convergence), so its cost per "
+            f"step over a short window may differ from the whole run's. One run each at "
+            f"B = {res['B']} (`run_all.py --only horizon`, "
+            f"[`results/run_all/horizon.json`](results/run_all/horizon.json); "
+            f"{machine_line(r['machine'])}): " + "; ".join(parts) + ".")
 
 
 def table_simulate(r) -> str:
     res, mach = r["result"], r["machine"]
     w = ", ".join(f"{x:.1f} s" for x in res["wall_s"])
     return (f"`auvjax simulate --out DIR` (the paper, {res['horizon_s']:g} s, 8 figures), "
-            f"{len(res['wall_s'])} runs in a row: {w} wall "
+            f"{len(res['wall_s'])} run(s) in a row: {w} wall "
             f"([`results/run_all/simulate.json`](results/run_all/simulate.json); "
             f"{machine_line(mach)}).")
 
@@ -129,7 +179,11 @@ def table_core(r) -> str:
 def table_tune(r) -> str:
     res, mach = r["result"], r["machine"]
     h = res["report"]["heldout_train_horizon"]
-    return (f"`auvjax tune` with its defaults: {res['wall_s']:.0f} s wall, peak RSS "
+    args = " ".join(res["cmd"][res["cmd"].index("tune"):])
+    args = args.split(" --out")[0] + args[args.index("--no-progress") + len("--no-progress"):] \
+        if "--no-progress" in args else args
+    size = " (smoke size)" if r.get("quick") else " (its defaults)"
+    return (f"`auvjax {args}`{size}: {res['wall_s']:.0f} s wall, peak RSS "
             f"{res['peak_rss_mib']:.0f} MiB; held-out cost {h['paper']['J']:.4g} → "
             f"{h['tuned']['J']:.4g} ({h['improvement_pct']['J']:.0f} %) "
             f"([`results/run_all/tune.json`](results/run_all/tune.json); {machine_line(mach)}).")
@@ -155,16 +209,66 @@ def readme_speed(stored) -> str:
            f"[benchmarks/README.md](benchmarks/README.md#against-the-baselines)), a float64 "
            f"batch runs {g('auvjax float64 / numpy float64'):.1f}× as fast as the fastest "
            f"vectorised NumPy loop we could write and {g('auvjax float64 / numba float64'):.1f}× "
-           f"as fast as a Numba loop over both cores; a float32 batch "
-           f"{g('auvjax float32 / numpy float64'):.1f}× and "
-           f"{g('auvjax float32 / numba float64'):.1f}× as fast as those (float64) loops.")
+           f"as fast as a Numba loop over both cores, both in float64; in float32, "
+           f"{g('auvjax float32 / numpy float32'):.1f}× and "
+           f"{g('auvjax float32 / numba float32'):.1f}× as fast as the same loops in float32 "
+           f"({g('auvjax float32 / numpy float64'):.1f}× NumPy float64); throughput over a "
+           f"{res['horizon_s']:g} s horizon.")
     if "solve_ivp" in res:
         txt += (f" Per 150 s trajectory the float64 batch is {res['solve_ivp']['ratio']:.0f}× "
                 f"faster than `solve_ivp` (RK45, rtol 1e-6) on a plain-float right-hand side.")
     return txt
 
 
-TABLES = dict(baselines=table_baselines, simulate=table_simulate, montecarlo=table_montecarlo,
+def _flat(d, prefix="", depth=2):
+    """``key: value`` pairs of the numbers in a nested dict (two levels)."""
+    out = []
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict) and depth > 1:
+            out += _flat(v, key + ".", depth - 1)
+        elif isinstance(v, (int, float)) and not isinstance(v, bool):
+            out.append(f"`{key}` {v:.4g}")
+    return out
+
+
+def table_step_cost(r) -> str:
+    res = r["result"]["result"]
+    lines = [f"Per trajectory and RK4 step (4 evaluations), from `bench_step_cost.py` via "
+             f"`run_all.py --only step_cost` ([`results/run_all/step_cost.json`]"
+             f"(results/run_all/step_cost.json); {machine_line(r['machine'])}); "
+             f"{res.get('modes', '')}:", "",
+             "| trig mode | precision | FLOP (XLA cost analysis) | transcendentals (cost "
+             "analysis) | transcendental ops in the optimised HLO |", "|---|---|---|---|---|"]
+    for mode, per in res.items():
+        if not isinstance(per, dict) or "float64" not in per:
+            continue
+        for prec, x in per.items():
+            st = x.get("rk4_step", {})
+            lines.append(f"| {mode} | {prec} | {st.get('cost_flops', float('nan')):.0f} | "
+                         f"{st.get('cost_transcendentals', float('nan')):.0f} | "
+                         f"{st.get('hlo_transcendentals', float('nan')):.0f} |")
+    return "\n".join(lines)
+
+
+def table_script(name):
+    def table(r) -> str:
+        res = r["result"]
+        parts = [("", res)]
+        lines = []
+        for label, sub in parts:
+            body = sub["result"].get("summary", sub["result"])
+            items = _flat(body)[:40]
+            lines.append(f"{label + ': ' if label else ''}" + "; ".join(items) + ".")
+        return (f"`run_all.py --only {name}` "
+                f"([`results/run_all/{name}.json`](results/run_all/{name}.json); "
+                f"{machine_line(r['machine'])}): " + " ".join(lines))
+    return table
+
+
+TABLES = dict(step_cost=table_step_cost, trig=table_script("trig"),
+              cli=table_script("cli"), baselines=table_baselines, horizon=table_horizon, simulate=table_simulate,
+              montecarlo=table_montecarlo,
               core=table_core, tune=table_tune, envelope=table_envelope)
 
 
@@ -181,14 +285,18 @@ def load_stored(out) -> dict:
 
 def replace_between(text: str, name: str, body: str) -> str:
     """Replace what lies between ``<!-- run_all:name -->`` and ``<!-- /run_all:name -->``."""
-    pat = re.compile(rf"(<!-- run_all:{re.escape(name)} -->\n).*?(\n<!-- /run_all:{re.escape(name)} -->)",
+    n = re.escape(name)
+    pat = re.compile(rf"(<!-- run_all:{n} -->\n).*?(\n<!-- /run_all:{n} -->)",
                      re.S)
     if not pat.search(text):
         return text
     return pat.sub(lambda m: m.group(1) + body + m.group(2), text)
 
 
-def write_docs(out, docs_root) -> list:
+def write_docs(out, docs_root, allow_quick: bool = False) -> list:
+    """Write ``OUT/run_all/summary.md`` and rewrite the marked blocks under
+    ``docs_root`` (None: none); smoke-size (``--quick``) results only reach the
+    documents with ``allow_quick``."""
     stored = load_stored(out)
     md = ["# run_all results", ""]
     for name, r in stored.items():
@@ -206,8 +314,11 @@ def write_docs(out, docs_root) -> list:
             text = fh.read()
         new = text
         for name, r in stored.items():
+            if r.get("quick") and not allow_quick:
+                continue
             new = replace_between(new, name, TABLES[name](r))
-        new = replace_between(new, "readme-speed", readme_speed(stored))
+        speed = {k: v for k, v in stored.items() if allow_quick or not v.get("quick")}
+        new = replace_between(new, "readme-speed", readme_speed(speed))
         if new != text:
             with open(path, "w") as fh:
                 fh.write(new)
