@@ -108,8 +108,13 @@ def compare_job(cfg, outdir=None, figures: bool = True, modes=COMPARE_MODES, ech
         outdir = _FsPath(outdir)
         outdir.mkdir(parents=True, exist_ok=True)
         (outdir / "compare.json").write_text(json.dumps(results, indent=2, allow_nan=False) + "\n")
-        what = "Controller modes" if set(results) <= set(COMPARE_MODES) else "Controllers"
-        head = [f"# {what} compared{f' on scenario `{name}`' if name else ''}", "",
+        what = ("Controller modes" if controllers is None else
+                f"Modes of controller `{cfg['controller']['type']}`"
+                if set(results) <= set(COMPARE_MODES) else "Controllers")
+        ran = ([] if controllers is None else
+               ["Controllers: " + "; ".join(f"`{k}` = `{c!r}`" for k, c in controllers.items())
+                + ".", ""])
+        head = [f"# {what} compared{f' on scenario `{name}`' if name else ''}", "", *ran,
                 "Plant: " + ", ".join(_plant_lines(cfg)) + ".", "",
                 f"Horizon {cfg.sim.horizon:g} s, dt = {cfg.sim.dt:g} s, {cfg.sim.precision}; "
                 f"peak |u|, the produced peaks and `unproduced` on samples every {se} "
