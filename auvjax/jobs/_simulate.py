@@ -60,7 +60,7 @@ def _report(summary: dict, outdir) -> str:
         (f"transition 0 < f < 1: from {_fmt(tr['start'], ' s')} to {_fmt(tr['end'], ' s')} "
          f"(u = {tr['u_start']:.4g} .. {tr['u_end']:.4g} m/s)") if summary["samples"] and tr
         else "transition window: not computed (no trajectory saved)" if tr else
-        f"controller: {summary.get('controller', '?')} (no transition factor f)",
+        f"controller: {summary.get('controller', '?')} (its record has no transition factor f)",
         f"max |beta| = {_fmt(mb['value'], ' rad')}"
         + (f" at t = {_fmt(mb['t'], ' s')}" if mb["t"] is not None else ""),
         f"max |tau_u|, |tau_v|, |tau_r| = {_fmt(mt['tau_u'], ' N')}, {_fmt(mt['tau_v'], ' N')}, "
