@@ -35,11 +35,12 @@ from typing import Any, NamedTuple
 import jax.numpy as jnp
 import numpy as np
 
-from .._checks import concrete
+from .._checks import check_scenario, concrete
 from .._options import check_paper_choices
 from .._transition import Transition
 from .._vehicle import VehicleParams, body_accelerations, current_forces
 from .base import Controller, ControllerOutput
+from .paper import check_stiffness
 from .paper_laws import ControllerParams, ControlOutput, Gains, Reference, control
 
 __all__ = ["PaperCurrentController", "PaperCurrentParams", "PaperCurrentSignals",
@@ -135,10 +136,11 @@ class PaperCurrentController(Controller):
         a = concrete(params.gamma)
         if a is not None and not np.all(np.isfinite(a) & (a > 0)):
             raise ValueError(f"controller.gamma must be > 0, got {a}")
-        for key in Gains._fields:
-            a = concrete(getattr(params.paper.gains, key))
-            if a is not None and not np.all(a > 0):
-                raise ValueError(f"gains.{key} must be > 0, got {a}")
+        cp = params.paper  # the paper's checks, on the parameters given
+        sc = scenario._replace(vehicle=cp.vehicle, gains=cp.gains, transition=cp.transition,
+                               reference=cp.reference, abs_eps=cp.abs_eps)
+        check_scenario(sc)
+        check_stiffness(sc, options.dt)
 
 
 def _model_accelerations(vp: VehicleParams, q, tau_u, tau_v, u_c, v_c):
