@@ -32,14 +32,14 @@ PRECISIONS = ("float32", "float64")
 #:   pointwise primitives (sin, cos, atan2, exp, log, pow, sqrt, tanh, ...) computed in
 #:   the forward pass (the derivative's own cos of a sin included), so the backward pass
 #:   recomputes only arithmetic. Memory: those outputs for every step.
-#: * ``"nested"`` / ``"nested_pointwise"``: two-level (√T) checkpointing: the steps
-#:   run in segments of ``⌈√T⌉``; only each segment's first carry is stored, and the
-#:   backward pass recomputes one segment at a time with ``"step"`` / ``"pointwise"``
-#:   inside it. Memory: ``√T`` carries plus one segment's residuals.
+#: * ``"nested"``: two-level (√T) checkpointing: the steps run in segments of
+#:   ``⌈√T⌉``; only each segment's first carry is stored, and the backward pass
+#:   recomputes one segment at a time with ``"step"`` inside it. Memory: ``√T``
+#:   carries plus one segment's carries.
 #:
-#: ``checkpoint=True`` selects :data:`CHECKPOINT_BEST`.
-CHECKPOINTS = ("step", "pointwise", "nested", "nested_pointwise")
-CHECKPOINT_BEST = "nested_pointwise"
+#: ``checkpoint=True`` selects :data:`CHECKPOINT_BEST`, the fastest measured.
+CHECKPOINTS = ("step", "pointwise", "nested")
+CHECKPOINT_BEST = "step"
 
 
 @dataclasses.dataclass(frozen=True)

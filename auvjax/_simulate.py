@@ -252,13 +252,13 @@ def _scan_steps(step, c, n, scheme):
     """``n`` applications of ``step`` to the carry ``c`` with the reverse-mode
     checkpointing ``scheme`` (:data:`auvjax.CHECKPOINTS`, or ``None``)."""
     if scheme is not None:
-        policy = _save_pointwise if scheme.endswith("pointwise") else None
+        policy = _save_pointwise if scheme == "pointwise" else None
         step = jax.checkpoint(step, prevent_cse=False, policy=policy)
 
     def run(c_, m):
         return jax.lax.scan(lambda cc, _: (step(cc)[0], None), c_, None, length=m)[0]
 
-    if scheme is None or not scheme.startswith("nested") or n < 4:
+    if scheme != "nested" or n < 4:
         return run(c, n)
     seg = math.isqrt(n - 1) + 1  # ceil(sqrt(n))
     outer = jax.checkpoint(partial(run, m=seg), prevent_cse=False)
@@ -278,7 +278,7 @@ def _solve(sc, plant, params, dt, max_error, *, n_steps, save_every, controller,
     carry = _Carry(z0, jnp.int32(0), t0, jnp.int32(0), _init_metrics(obs0),
                    (obs0.out.V, obs0.out.tau_v))
     step = partial(_step, rhs=rhs, dt=dt, max_error=max_error, z_safe=z0)
-    scheme = checkpoint_scheme(checkpoint)
+    scheme = checkpoint
 
     def run(c, n):
         return _scan_steps(step, c, n, scheme)
@@ -381,5 +381,5 @@ def simulate(scenario: Scenario, options: SimOptions = SimOptions(), plant=None,
     return _solve(
         sc, plant, params, jnp.asarray(options.dt, dtype), jnp.asarray(options.max_error, dtype),
         n_steps=n_steps, save_every=options.save_every, controller=controller,
-        checkpoint=options.checkpoint,
+        checkpoint=checkpoint_scheme(options.checkpoint),  # True and its scheme: one program
     )

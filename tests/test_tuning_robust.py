@@ -150,7 +150,7 @@ def test_plant_spread_with_nothing_to_spread():
 
 @pytest.fixture(scope="module")
 def unchecked_gradient():
-    # 22 steps: the nested schemes have 4 segments of 5 and a remainder of 2
+    # 22 steps: "nested" has 4 segments of 5 and a remainder of 2
     sc = aj.paper_scenario()
     plant = aj.RealisticPlant(sc.vehicle, current=aj.Current(speed=0.2, direction=1.0),
                               tau_max=(600.0, 80.0, 150.0))
