@@ -82,9 +82,13 @@ def pchip(xk, yk, x):
     xk, yk = jnp.asarray(xk), jnp.asarray(yk)
     d = pchip_slopes(xk, yk)
     xc = jnp.clip(x, xk[0], xk[-1])
-    i = jnp.clip(jnp.searchsorted(xk, xc, side="right") - 1, 0, xk.shape[0] - 2)
-    x0, h = xk[i], xk[i + 1] - xk[i]
-    y0, y1, m0, m1 = yk[i], yk[i + 1], d[i], d[i + 1]
+    # the interval of xc as a one-hot over the K - 1 intervals: no search loop, no
+    # gather (cheap to compile and to differentiate under vmap and scan)
+    i = jnp.sum(xc[..., None] >= xk[1:-1], axis=-1)
+    hot = (i[..., None] == jnp.arange(xk.shape[0] - 1)).astype(xc.dtype)
+    pick = lambda a: jnp.sum(hot * a, axis=-1)  # noqa: E731
+    x0, h = pick(xk[:-1]), pick(jnp.diff(xk))
+    y0, y1, m0, m1 = pick(yk[:-1]), pick(yk[1:]), pick(d[:-1]), pick(d[1:])
     t = (xc - x0) / h
     s = 1.0 - t
     return y0 + (y1 - y0) * (t * t * (3.0 - 2.0 * t)) + h * t * s * (m0 * s - m1 * t)

@@ -38,7 +38,8 @@ from auvjax import path_point, plant_from_config, simulate, to_toml
 
 from ._cost import CostModel
 from ._optimize import settings_from_config, tune
-from ._params import sections_of
+from ._figures import schedule_figures
+from ._params import sections_of, to_python
 from ._sampling import Batch
 
 __all__ = ["run_command", "write_outputs", "loss_figure"]
@@ -61,7 +62,7 @@ def _json_safe(x):
 
 
 def _compare(paper: dict, tuned: dict) -> dict:
-    keys = ("J", "tracking", "effort", "ise_x_e", "ise_y_e", "ise_psi_e")
+    keys = ("J", "cvar", "objective", "tracking", "effort", "ise_x_e", "ise_y_e", "ise_psi_e")
     return {"paper": paper, "tuned": tuned,
             "improvement_pct": {k: _pct(paper[k], tuned[k]) for k in keys}}
 
@@ -70,9 +71,10 @@ def build_report(cfg, result, converge_tol: float) -> dict:
     """Paper vs tuned gains on the held-out batch (training and ``[sim]`` horizons) and
     on the config's scenario."""
     s, model, held = result.settings, result.model, result.heldout_batch
-    theta0 = result.space.to_theta(cfg.scenario)
+    theta0 = result.space.to_theta(cfg.scenario, model.controller)
+    best = result.space.arrays(best)  # the structure of theta0: one compile
     rep = {"heldout_train_horizon": _compare(model.evaluate(theta0, held, converge_tol),
-                                             model.evaluate(result.best_theta, held,
+                                             model.evaluate(best, held,
                                                             converge_tol))}
     long_opts = dataclasses.replace(cfg.sim, save_every=None, precision=s.precision)
     if (long_opts.dt, long_opts.horizon) != (s.dt, s.horizon):
@@ -80,14 +82,14 @@ def build_report(cfg, result, converge_tol: float) -> dict:
                        plant=model.plant, plant_errors=model.plant_errors,
                        controller=model.controller)
         rep["heldout_sim_horizon"] = _compare(lm.evaluate(theta0, held, converge_tol),
-                                              lm.evaluate(result.best_theta, held,
+                                              lm.evaluate(best, held,
                                                           converge_tol))
     else:
         lm = model
     one = Batch(jax.tree.map(lambda a: jax.numpy.asarray(a)[None], cfg.scenario.initial),
                 jax.tree.map(lambda a: jax.numpy.asarray(a)[None], cfg.scenario.vehicle))
     rep["scenario"] = _compare(lm.evaluate(theta0, one, converge_tol),
-                               lm.evaluate(result.best_theta, one, converge_tol))
+                               lm.evaluate(best, one, converge_tol))
     rep["horizons"] = {"train": [s.dt, s.horizon], "sim": [long_opts.dt, long_opts.horizon]}
     return rep
 
@@ -128,12 +130,13 @@ def _figures(cfg, result, figdir):
 
     opts = dataclasses.replace(cfg.sim, save_every=10)
     sc0 = cfg.scenario
-    sc1 = result.space.apply(result.best_theta, sc0)
-    sc1 = jax_tree_floats(sc1)
     plant = plant_from_config(cfg)  # the [plant] effects, as in training (None: exact)
     ctl = result.model.controller
-    runs = {"paper (Table 3)": simulate(sc0, opts, plant, ctl),
-            "tuned": simulate(sc1, opts, plant, ctl)}
+    theta0, best = result.space.to_theta(sc0, ctl), result.space.arrays(result.best_theta)
+    sc1 = jax_tree_floats(result.space.apply(best, sc0))
+    par = lambda th, sc: result.space.params(th, sc, ctl)  # None: the paper's  # noqa: E731
+    runs = {"paper (Table 3)": simulate(sc0, opts, plant, ctl, par(theta0, sc0)),
+            "tuned": simulate(sc1, opts, plant, ctl, par(best, sc1))}
     eta = np.linspace(0.0, float(np.max(np.asarray(runs["tuned"].trajectory.eta))) * 1.05 + 1.0,
                       600)
     p = jax.vmap(lambda e: path_point(sc0.path, e))(jax.numpy.asarray(eta))
@@ -167,6 +170,7 @@ def _figures(cfg, result, figdir):
     fig.tight_layout()
     fig.savefig(os.path.join(figdir, "efforts.png"), dpi=120)
     plt.close(fig)
+    schedule_figures(sc0, sc1, result.space, figdir)  # k_i(u), f(u) vs the sine
 
 
 def jax_tree_floats(sc):
@@ -177,12 +181,12 @@ def jax_tree_floats(sc):
 def write_outputs(out_dir, cfg, result, converge_tol=0.1, figures=True) -> dict:
     """Write gains.toml, gains.json, history.csv, report.json and figures/."""
     os.makedirs(out_dir, exist_ok=True)
-    secs = sections_of(result.best_values, cfg.scenario)
+    secs = sections_of(result.best_values, cfg.scenario, result.space)
     with open(os.path.join(out_dir, "gains.toml"), "w") as fh:
         fh.write("# tuned by `auvjax tune` (best held-out step "
                  f"{result.best_step} of {result.step})\n" + to_toml(secs))
     with open(os.path.join(out_dir, "gains.json"), "w") as fh:
-        json.dump({"values": result.best_values, "sections": secs, "theta": result.best_theta,
+        json.dump({"values": result.best_values, "sections": secs, "theta": to_python(result.best_theta),
                    "tuned": list(result.space.names), "best_step": result.best_step,
                    "final_values": result.values}, fh, indent=2)
     cols = ["step", "loss", "tracking", "effort", "diverged", "bad_grad", "grad_norm",
@@ -196,10 +200,9 @@ def write_outputs(out_dir, cfg, result, converge_tol=0.1, figures=True) -> dict:
     report = build_report(cfg, result, converge_tol)
     report.update(settings=result.settings.as_dict(), best_step=result.best_step,
                   steps=result.step, wall_s=result.history[-1]["wall"] if result.history
-                  else 0.0, values={"paper": {n: float(v) for n, v in zip(
-                      result.space.names, result.space.values(
-                          result.space.to_theta(cfg.scenario), cfg.scenario).values())},
-                      "tuned": result.best_values})
+                  else 0.0, values={"paper": to_python(result.space.values(
+                      result.space.to_theta(cfg.scenario, result.model.controller),
+                      cfg.scenario)), "tuned": result.best_values})
     with open(os.path.join(out_dir, "report.json"), "w") as fh:
         json.dump(_json_safe(report), fh, indent=2)
     if figures:
@@ -214,7 +217,7 @@ def run_command(cfg, args) -> int:
     if args.stop_after is not None and args.stop_after < 1:
         raise ValueError(f"--stop-after must be >= 1, got {args.stop_after}")
     settings = settings_from_config(cfg, steps=args.steps, batch=args.batch, seed=args.seed,
-                                    tune=args.tune)
+                                    tune=args.tune, method=getattr(args, "method", None))
     os.makedirs(args.out, exist_ok=True)
     t0 = time.perf_counter()
     result = tune(cfg, settings, out_dir=args.out, resume=args.resume,
@@ -227,7 +230,9 @@ def run_command(cfg, args) -> int:
     rep = write_outputs(args.out, cfg, result, converge_tol=tol, figures=not args.no_figures)
     h = rep["heldout_train_horizon"]
     print(f"held-out cost: paper {h['paper']['J']:.6g} -> tuned {h['tuned']['J']:.6g} "
-          f"({h['improvement_pct']['J']:+.1f}%), diverged {h['paper']['diverged']:.3f} -> "
+          f"({h['improvement_pct']['J']:+.1f}%), CVaR_{h['tuned']['cvar_alpha']:g} "
+          f"{h['paper']['cvar']:.6g} -> {h['tuned']['cvar']:.6g}, diverged "
+          f"{h['paper']['diverged']:.3f} -> "
           f"{h['tuned']['diverged']:.3f}; total {time.perf_counter() - t0:.0f} s; "
           f"outputs in {args.out}")
     return 0

@@ -28,14 +28,17 @@ import time
 from typing import Any, Optional
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import optax
 
-from auvjax import ConfigError, SimOptions, check_options, plant_errors, plant_from_config
+from auvjax import (ConfigError, SimOptions, check_options, controller_from_config,
+                    plant_errors, plant_from_config)
 
+from ._checkpoint import load_state, save_state
 from ._cost import GRADIENTS, CostModel, CostWeights
-from ._params import ParamSpace, parse_tune
+from ._objective import check_objective
+from ._search import check_method, search
+from ._params import ParamSpace, build_space, controller_names, parse_tune, to_python
 from ._sampling import batch_sampler, sample_batch
 
 __all__ = ["TuneSettings", "settings_from_config", "TuneResult", "tune"]
@@ -70,6 +73,24 @@ class TuneSettings:
     heldout: int
     checkpoint_every: int
     tune: tuple
+    objective: str = "mean"
+    cvar_alpha: float = 0.1
+    method: str = "adam"
+    popsize: int = 16
+    sigma: float = 0.3
+    schedule: str = "none"
+    knots: int = 8
+    schedule_gains: str = "k0,k1,k2,k3,k4,k5"
+    transition_shape: str = "sine"
+    shape_knots: int = 8
+
+    def space(self, sc, controller=None, mc=None) -> ParamSpace:
+        """The :class:`tuning.ParamSpace` of these settings for base scenario ``sc``."""
+        return build_space(self.tune, sc, controller=controller, mc=mc,
+                           schedule=self.schedule, knots=self.knots,
+                           schedule_gains=self.schedule_gains,
+                           transition_shape=self.transition_shape,
+                           shape_knots=self.shape_knots)
 
     def weights(self) -> CostWeights:
         return CostWeights(**{k: getattr(self, k) for k in CostWeights._fields})
@@ -87,13 +108,15 @@ class TuneSettings:
         return d
 
 
-def settings_from_config(cfg, steps=None, batch=None, seed=None, tune=None) -> TuneSettings:
+def settings_from_config(cfg, steps=None, batch=None, seed=None, tune=None,
+                         method=None) -> TuneSettings:
     """Validate ``cfg["tuning"]`` (with CLI overrides) into :class:`TuneSettings`.
 
     Raises :class:`auvjax.ConfigError` naming ``tuning.<key>`` and the value.
     """
     t = dict(cfg.sections["tuning"])
-    for k, v in (("steps", steps), ("batch", batch), ("seed", seed), ("tune", tune)):
+    for k, v in (("steps", steps), ("batch", batch), ("seed", seed), ("tune", tune),
+                 ("method", method)):
         if v is not None:
             t[k] = v
 
@@ -116,7 +139,11 @@ def settings_from_config(cfg, steps=None, batch=None, seed=None, tune=None) -> T
     if t["gradient"] not in GRADIENTS:
         raise ConfigError(f"tuning.gradient must be one of {', '.join(GRADIENTS)}; "
                           f"got {t['gradient']!r}")
-    names = parse_tune(t["tune"])
+    ctl = controller_from_config(cfg)
+    try:
+        names = parse_tune(t["tune"], controller_names(ctl, cfg.scenario))
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
     s = TuneSettings(
         w_x=t["w_x"], w_y=t["w_y"], w_psi=t["w_psi"], lam=t["lambda"],
         tau_u_bar=t["tau_u_bar"], tau_v_bar=t["tau_v_bar"], tau_r_bar=t["tau_r_bar"],
@@ -125,7 +152,20 @@ def settings_from_config(cfg, steps=None, batch=None, seed=None, tune=None) -> T
         seed=t["seed"], learning_rate=t["learning_rate"], lr_final=t["lr_final"],
         clip_norm=t["clip_norm"], eval_every=t["eval_every"], heldout=t["heldout"],
         checkpoint_every=t["checkpoint_every"], tune=names,
+        objective=t["objective"], cvar_alpha=t["cvar_alpha"], method=t["method"],
+        popsize=t["popsize"], sigma=t["sigma"], schedule=t["schedule"], knots=t["knots"],
+        schedule_gains=t["schedule_gains"], transition_shape=t["transition_shape"],
+        shape_knots=t["shape_knots"],
     )
+    try:
+        check_objective(s.objective, s.cvar_alpha)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+    check_method(s.method, s.popsize, s.sigma)
+    try:  # schedule / shape keys, before any work
+        s.space(cfg.scenario, ctl, cfg.sections.get("montecarlo"))
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
 
     try:
         check_options(dataclasses.replace(s.sim_options(cfg.sim), precision=None))
@@ -183,30 +223,7 @@ def _fingerprint(s: TuneSettings, cfg, controller=None) -> dict:
     return fp
 
 
-def _save(path, tree, key, meta):
-    leaves = jax.tree.leaves(tree)
-    arrays = {f"leaf_{i}": np.asarray(x) for i, x in enumerate(leaves)}
-    arrays["key"] = np.asarray(jax.random.key_data(key))
-    arrays["meta"] = np.array(json.dumps(meta))
-    os.makedirs(os.path.dirname(path), exist_ok=True)
-    tmp = path + ".tmp"
-    with open(tmp, "wb") as fh:
-        np.savez(fh, **arrays)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
-
-
-def _load(path, template):
-    with np.load(path, allow_pickle=False) as z:
-        meta = json.loads(str(z["meta"]))
-        treedef = jax.tree.structure(template)
-        n = treedef.num_leaves
-        leaves = [z[f"leaf_{i}"] for i in range(n)]
-        key = jax.random.wrap_key_data(jnp.asarray(z["key"]))
-    tmpl_leaves = jax.tree.leaves(template)
-    leaves = [jnp.asarray(l, dtype=jnp.asarray(t).dtype) for l, t in zip(leaves, tmpl_leaves)]
-    return jax.tree.unflatten(treedef, leaves), key, meta
+_save, _load = save_state, load_state  # the checkpoint file (tuning._checkpoint)
 
 
 def _first_difference(a, b, prefix=""):
@@ -253,17 +270,29 @@ def tune(cfg, settings: TuneSettings, out_dir: Optional[str] = None, resume: boo
                          "continue it, or choose another --out")
     sc = cfg.scenario
     mc = cfg.sections.get("montecarlo")
-    space = ParamSpace(s.tune)
+    space = s.space(sc, controller, mc)
     opts = s.sim_options(cfg.sim)
     plant, errors = plant_from_config(cfg), plant_errors(cfg)
     model = CostModel(sc, space, opts, s.weights(), gradient=s.gradient, plant=plant,
-                      plant_errors=errors, controller=controller)
+                      plant_errors=errors, controller=controller, objective=s.objective,
+                      cvar_alpha=s.cvar_alpha)
     tx = make_optimizer(s)
-    theta0 = space.to_theta(sc)
+    theta0 = space.to_theta(sc, model.controller)
     opt0 = tx.init(theta0)
     k_held, k_train = jax.random.split(jax.random.key(s.seed))
-    heldout = sample_batch(k_held, s.heldout, sc, mc)
-    draw = batch_sampler(s.batch, sc, mc)
+    # fresh starts and fresh plants (the [montecarlo] plant spreads) in both
+    heldout = sample_batch(k_held, s.heldout, sc, mc, plant)
+    draw = batch_sampler(s.batch, sc, mc, plant)
+    to_f = to_python  # floats, and lists for schedules and shape
+    vals = lambda th: to_python(space.values(th, sc))
+    if s.method != "adam":  # CMA-ES / random search (tuning._search), same loop rules
+        base = None if resume else _aux_dict(model.value(theta0, heldout))
+        theta, best_theta, best_J, best_step, history, step, baseline = search(
+            model, s, space, heldout, draw, theta0, base, ckpt=ckpt, fp=fp, resume=resume,
+            stop_after=stop_after, progress=progress)
+        return TuneResult(s, space, to_f(theta), to_f(best_theta), vals(theta),
+                          vals(best_theta), baseline, best_J, best_step, history, step,
+                          step == s.steps, model, heldout, sc)
 
     @jax.jit
     def update(theta, opt_state, g):
@@ -280,7 +309,7 @@ def tune(cfg, settings: TuneSettings, out_dir: Optional[str] = None, resume: boo
         theta, opt_state, best_theta, key = theta0, opt0, theta0, k_train
         step, history, best_step = 0, [], 0
         baseline = _aux_dict(model.value(theta0, heldout))
-        best_J = baseline["J"]
+        best_J = baseline["objective"]  # J itself for objective = "mean"
 
     def save():
         if ckpt is None:
@@ -312,9 +341,9 @@ def tune(cfg, settings: TuneSettings, out_dir: Optional[str] = None, resume: boo
             new_best = None
             if (step + 1) % s.eval_every == 0 or step + 1 == s.steps:
                 h = model.value(theta_next, heldout)
-                rec["heldout"], rec["heldout_diverged"] = float(h.J), float(h.diverged)
-                if float(h.J) < best_J and float(h.diverged) <= baseline["diverged"]:
-                    new_best = (theta_next, float(h.J), step + 1)
+                rec["heldout"], rec["heldout_diverged"] = float(h.objective), float(h.diverged)
+                if float(h.objective) < best_J and float(h.diverged) <= baseline["diverged"]:
+                    new_best = (theta_next, float(h.objective), step + 1)
             rec["wall"] = time.perf_counter() - t0
             # commit the step (nothing above changed the state)
             theta, opt_state, key, step = theta_next, opt_next, key_next, step + 1
@@ -337,8 +366,6 @@ def tune(cfg, settings: TuneSettings, out_dir: Optional[str] = None, resume: boo
         if bar is not None:
             bar.close()
     save()
-    to_f = lambda th: {k: float(v) for k, v in th.items()}
-    vals = lambda th: {k: float(v) for k, v in space.values(th, sc).items()}
     return TuneResult(s, space, to_f(theta), to_f(best_theta), vals(theta), vals(best_theta),
                       baseline, best_J, best_step, history, step, step == s.steps, model,
                       heldout, sc)

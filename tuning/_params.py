@@ -138,6 +138,12 @@ class ParamSpace(NamedTuple):
     linear: tuple = ()
     generic: bool = False
 
+    def arrays(self, theta) -> dict:
+        """θ as float64 NumPy arrays (0-d for scalars), e.g. from the lists of a
+        :class:`tuning.TuneResult` or gains.json: the structure :meth:`to_theta` gives,
+        so the compiled cost is reused."""
+        return {k: np.asarray(theta[k], dtype=np.float64) for k in self.keys}
+
     @property
     def keys(self) -> tuple:
         """Every key of θ, in order: scalars, schedules, ``"shape"``."""
@@ -202,9 +208,9 @@ class ParamSpace(NamedTuple):
             else:
                 out[n] = jnp.exp(t)
         for n in self.scheduled:
-            out[n] = out.get(n, getattr(sc.gains, n)) * jnp.exp(theta[n])
+            out[n] = out.get(n, getattr(sc.gains, n)) * jnp.exp(jnp.asarray(theta[n]))
         if self.shape_knots:
-            out["shape"] = shape_from_increments(theta["shape"])
+            out["shape"] = shape_from_increments(jnp.asarray(theta["shape"]))
         return out
 
     def apply(self, theta, sc):
@@ -222,7 +228,7 @@ class ParamSpace(NamedTuple):
         if self.scheduled:
             ratio = {} if schedule is None or tuple(schedule.speeds) != self.speeds else dict(
                 schedule.log_ratio)
-            ratio.update({n: theta[n] for n in self.scheduled})
+            ratio.update({n: jnp.asarray(theta[n]) for n in self.scheduled})
             schedule = GainSchedule(speeds=jnp.asarray(self.speeds), log_ratio=ratio)
         return sc._replace(gains=gains, transition=tr, vehicle=veh, schedule=schedule)
 
