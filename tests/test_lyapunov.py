@@ -75,3 +75,21 @@ def test_fully_actuated_stage_has_zero_sideslip(paper_run):
     tr = paper_run.trajectory
     f, beta = np.asarray(tr.f), np.asarray(tr.beta)
     assert np.max(np.abs(beta[f == 0])) < 1e-12
+
+
+def test_v2_never_increases_spline_transition():
+    """The argument needs only 0 <= f <= 1 and smoothness, not the sine: V2 is
+    non-increasing with a non-trivial monotone spline transition (a tuned shape) and
+    wider thresholds, on the same random starts and gains."""
+    ini, gains = _random_batch(seed=2)
+    w = jnp.asarray(np.random.default_rng(5).uniform(-1.5, 1.5, 7))
+    shape = aj.shape_from_increments(w)
+    assert float(jnp.max(jnp.abs(shape - aj.sine_shape(0.4, 1.8, 8)))) > 0.05  # not the sine
+    sc = aj.paper_scenario()._replace(transition=aj.Transition(0.4, 1.8, shape=shape))
+    opts = aj.SimOptions(horizon=60.0, save_every=None)
+    run = jax.jit(jax.vmap(lambda i, g: aj.simulate(sc._replace(initial=i, gains=g), opts)))
+    sol = run(ini, gains)
+    assert np.all(np.asarray(sol.status) == 0)
+    rel = np.asarray(sol.metrics.max_dV2 / sol.metrics.V2_0)
+    assert rel.max() <= 1e-9, rel.max()
+    assert np.all(np.asarray(sol.final_output.V2 / sol.metrics.V2_0) < 0.5)
