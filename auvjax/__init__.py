@@ -25,6 +25,7 @@ from ._numerics import sat as sat
 from ._numerics import sin_difference_quotient as sin_difference_quotient
 from ._numerics import sinc as sinc
 from ._numerics import wrap_angle as wrap_angle
+from ._options import CHECKPOINTS as CHECKPOINTS
 from ._options import DERIVATIVES as DERIVATIVES
 from ._options import SimOptions as SimOptions
 from ._options import cast as cast

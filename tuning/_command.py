@@ -108,7 +108,9 @@ def loss_figure(result):
     he = [(r["step"], r["heldout"]) for r in h if not math.isnan(r["heldout"])]
     if he:
         ax.plot(*zip(*he), "o-", label="held-out batch")
-    ax.axhline(result.baseline["J"], color="k", ls="--", lw=1, label="paper gains, held-out")
+    # the tuned objective: J (mean) or J + CVaR (objective = "cvar")
+    ax.axhline(result.baseline.get("objective", result.baseline["J"]), color="k", ls="--",
+               lw=1, label="paper gains, held-out")
     ax.set_xlabel("step")
     ax.set_ylabel("cost J")
     ax.set_yscale("log")

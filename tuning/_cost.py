@@ -193,7 +193,8 @@ def _mean_grad(grads, t: RunTerms, weights=None, obj=("mean", 0.1)):
     n = t.J.shape[0]
     bad = jnp.sum(t.ok & ~fin).astype(jnp.int32)
     if obj[0] == "mean":
-        g = jax.tree.map(lambda gi: jnp.sum(jnp.where(use, gi, 0.0), axis=0) / n, grads)
+        mask = lambda gi: use.reshape(use.shape + (1,) * (gi.ndim - 1))  # vector θ entries
+        g = jax.tree.map(lambda gi: jnp.sum(jnp.where(mask(gi), gi, 0.0), axis=0) / n, grads)
         return g, bad
     w = run_weights(jnp.where(t.ok, t.J, weights.penalty), *obj)
     bw = lambda gi: w.reshape((n,) + (1,) * (gi.ndim - 1))  # noqa: E731

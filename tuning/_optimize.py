@@ -16,6 +16,12 @@ Each step ``k = 1..steps``:
    ``os.replace``) with θ, the optimiser state, the PRNG key, the best θ and the
    history. Resuming restores all of them, so a run stopped and resumed ends with
    exactly the same gains as an uninterrupted one.
+
+The loss, the held-out score and the selection use the ``[tuning] objective`` (the
+mean J, or J + CVaR; :mod:`tuning._objective`); minibatches and the held-out batch
+draw plants as well as starts (:mod:`tuning._sampling`). ``method = "cmaes"`` or
+``"random"`` replaces steps 2 (no gradient) by a population scored on the same
+minibatch, with the same rules otherwise (:mod:`tuning._search`).
 """
 
 from __future__ import annotations
@@ -334,7 +340,7 @@ def tune(cfg, settings: TuneSettings, out_dir: Optional[str] = None, resume: boo
             aux, g = model.value_and_grad(theta, batch)
             gnorm = float(optax.tree.norm(g))
             theta_next, opt_next = update(theta, opt_state, g)
-            rec = dict(step=step + 1, loss=float(aux.J), tracking=float(aux.tracking),
+            rec = dict(step=step + 1, loss=float(aux.objective), tracking=float(aux.tracking),
                        effort=float(aux.effort), diverged=float(aux.diverged),
                        bad_grad=int(aux.bad_grad), grad_norm=gnorm, heldout=math.nan,
                        heldout_diverged=math.nan)

@@ -24,6 +24,9 @@ def register(subparsers) -> None:
     p.add_argument("--seed", type=int, help="PRNG seed (tuning.seed)")
     p.add_argument("--tune", metavar="k1,k2,...",
                    help="parameters to tune among k0..k5, k_u, u1, u2, L (tuning.tune)")
+    p.add_argument("--method", choices=("adam", "cmaes", "random"),
+                   help="adam (the gradient), cmaes (CMA-ES, extra auvjax[cmaes]) or random "
+                   "search (tuning.method)")
     p.add_argument("--resume", action="store_true",
                    help="continue from DIR/checkpoint (same settings)")
     p.add_argument("--out", metavar="DIR", default="out/tune", help="output directory")
