@@ -72,7 +72,7 @@ def build_report(cfg, result, converge_tol: float) -> dict:
     on the config's scenario."""
     s, model, held = result.settings, result.model, result.heldout_batch
     theta0 = result.space.to_theta(cfg.scenario, model.controller)
-    best = result.space.arrays(best)  # the structure of theta0: one compile
+    best = result.space.arrays(result.best_theta)  # the structure of theta0: one compile
     rep = {"heldout_train_horizon": _compare(model.evaluate(theta0, held, converge_tol),
                                              model.evaluate(best, held,
                                                             converge_tol))}
