@@ -57,7 +57,7 @@ class PaperCurrentParams(NamedTuple):
             Table 3 gains, transition, references), by default the scenario's.
     """
 
-    gamma: float = 0.01
+    gamma: float = 0.05
     paper: ControllerParams = ControllerParams(VehicleParams(), Gains(), Transition(),
                                                Reference())
 
