@@ -150,7 +150,7 @@ def schedule_values(gains, schedule: GainSchedule) -> dict:
 
 def shape_knots(u1, u2, n: int):
     """The ``n`` uniform knots of a spline transition on ``[u1, u2]`` [m/s]."""
-    return u1 + (u2 - u1) * jnp.linspace(0.0, 1.0, n)
+    return u1 + (u2 - u1) * jnp.linspace(0.0, 1.0, n, dtype=jnp.result_type(u1, u2))
 
 
 def spline_factor(u, tr):

@@ -182,6 +182,16 @@ def test_spline_ends_monotone_c1():
                                0.0, atol=1e-5)
 
 
+def test_float32_stays_float32():
+    """A float32 run (the Monte Carlo default) keeps float32 through the spline and the
+    schedule, with x64 enabled."""
+    f32 = jnp.float32
+    tr = aj.cast(aj.Transition(0.5, 1.5, shape=SHAPE), f32)
+    assert aj.blend_factor(f32(0.8), tr, f32(1.0), "transition").dtype == f32
+    g = aj.scheduled_gains(aj.cast(SC.gains, f32), aj.cast(SCHEDULE, f32), f32(0.8))
+    assert all(getattr(g, n).dtype == f32 for n in aj.SCHEDULABLE)
+
+
 def test_spline_initial_point_approximates_the_sine():
     """The tuner's initial spline (the sine sampled at 8 knots) is within 0.01 of (29)."""
     space = build_space(("k1",), SC, transition_shape="spline", shape_knots=8)
