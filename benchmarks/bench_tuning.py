@@ -288,13 +288,19 @@ def bench_compare(a):
         print(f"seed {seed}: compile/warm-up {time.perf_counter() - t:.0f} s; J_held(paper) = "
               f"{h0:.6g}", flush=True)
         logs = {}
-        # (a) Adam: the tuner's optimiser, its steps sized to the budget
+        # (a) Adam: the tuner's optimiser, its steps sized to the budget. Warm up on an
+        # updated θ too: the optimiser's output arrays may not hit the same compiled
+        # program as θ0's NumPy leaves (seed 0 of the first run lost its budget to it).
+        st = tuning.settings_from_config(aj.load_config())
+        tx = tuning.make_optimizer(st)
+        th_w = optax.apply_updates(th0, tx.update(m.value_and_grad(th0, train)[1],
+                                                  tx.init(th0), th0)[0])
+        jax.block_until_ready(m.value_and_grad(th_w, train))
         t = time.perf_counter()
         for _ in range(2):
-            jax.block_until_ready(m.value_and_grad(th0, train))
+            jax.block_until_ready(m.value_and_grad(th_w, train))
         steps = max(1, int(a.budget / ((time.perf_counter() - t) / 2)))
-        st = dataclasses.replace(tuning.settings_from_config(aj.load_config()), steps=steps,
-                                 learning_rate=a.lr)
+        st = dataclasses.replace(st, steps=steps, learning_rate=a.lr)
         tx = tuning.make_optimizer(st)
         th, ost = th0, tx.init(th0)
         log, t0 = [], time.perf_counter()

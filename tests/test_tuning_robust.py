@@ -220,7 +220,9 @@ def test_search_method_outputs_and_exact_resume(cfg, method, tmp_path, adam_outp
     assert s.method == method
     a = tune(cfg, s, out_dir=str(tmp_path / "a"), progress=False)
     assert a.finished and a.step == 2 and len(a.history) == 2
-    assert a.theta != a.space.to_theta(cfg.scenario)  # it moved
+    if method == "cmaes":  # the distribution mean always moves (random search keeps
+        assert a.theta != a.space.to_theta(cfg.scenario)  # its centre until beaten)
+    assert all(math.isfinite(r["loss"]) and math.isnan(r["grad_norm"]) for r in a.history)
     assert a.best_heldout <= a.baseline["J"]
     write_outputs(str(tmp_path / "a"), cfg, a, figures=False)
     assert _file_structure(str(tmp_path / "a")) == adam_outputs  # the same outputs
