@@ -141,3 +141,104 @@ for name, sol in runs.items():
 # optimised. The cost weighs
 # tracking against effort (`tuning.lambda`): lower ISE with higher effort is a
 # different trade-off, not necessarily a better controller.
+
+# %% [markdown]
+# ## 5. Speed-scheduled gains and a tuned transition shape
+#
+# The gains that suit a slow, fully-actuated vehicle need not suit a fast,
+# under-actuated one. With `[tuning] schedule = "speed"` each gain k0-k5 becomes a
+# smooth, positive function of the surge speed (a monotone C1 cubic through K knot
+# values, in log space, from the lowest start speed to u_d + 0.5 m/s), and with
+# `transition_shape = "spline"` the sine of (29) becomes a monotone C1 spline on
+# [u1, u2], tuned with u1 and u2 (`docs/tuning.md`). Both start from the paper's
+# controller: constant gains and the sine sampled at the knots. The rates of (12)
+# include the dk/du u_dot terms (autodiff of the law), and the Lyapunov argument
+# needs only positive gains and 0 <= f <= 1, so V2 still never increases.
+#
+# At CI size: 4 knots per gain and 4 for the shape (6 x 4 + 3 + 2 = 29 parameters),
+# 2 steps of reverse-mode Adam on 10 s runs -- it shows the machinery, not a result;
+# `full` uses the 8-knot defaults (57 parameters).
+
+# %%
+SCHED = {
+    "ci": ["tuning.steps=2", "tuning.batch=2", "tuning.heldout=2", "tuning.eval_every=1",
+           "tuning.horizon=10.0", "tuning.dt=0.1", "tuning.knots=4", "tuning.shape_knots=4"],
+    "full": [],
+}[SIZE]
+cfg_s = aj.load_config(overrides=[
+    "montecarlo.offset_max=15.0", "montecarlo.heading_min=-1.0",
+    "montecarlo.heading_max=1.0", "tuning.schedule=speed", "tuning.transition_shape=spline",
+    "tuning.gradient=reverse", "tuning.learning_rate=0.1", *SCHED,
+])
+settings_s = tuning.settings_from_config(cfg_s)
+space_s = settings_s.space(cfg_s.scenario, None, cfg_s.sections["montecarlo"])
+print(f"scheduled gains {space_s.scheduled} at {len(space_s.speeds)} speeds "
+      f"{np.round(space_s.speeds, 3)} m/s; scalars {space_s.names}; "
+      f"{space_s.shape_knots} shape knots")
+result_s = tuning.tune(cfg_s, settings_s, progress=False)
+print(f"held-out cost: paper {result_s.baseline['J']:.4g} -> {result_s.best_heldout:.4g} "
+      f"(best step {result_s.best_step})")
+
+# %%
+sc_s = result_s.space.apply(result_s.space.arrays(result_s.best_theta), cfg_s.scenario)
+display(tuning.schedule_figure(cfg_s.scenario, sc_s, result_s.space))
+display(tuning.transition_figure(cfg_s.scenario, sc_s))
+
+# %% [markdown]
+# The tuned schedule and shape go to `gains.toml` as `[schedule]` (knot speeds and the
+# gains there) and `[transition] shape`, which `auvjax simulate --config gains.toml`
+# reads back. Here is that round trip, and the check that V2 (13) never increases
+# along the tuned run:
+
+# %%
+text = aj.to_toml(tuning.sections_of(result_s.best_values, cfg_s.scenario,
+                                             result_s.space))
+print(text)
+import tomllib
+
+sc_back = aj.load_config(doc=tomllib.loads(text)).scenario
+opts_s = aj.SimOptions(dt=0.02, horizon=SIM_HORIZON / 2, save_every=5, precision="float64")
+sol_s = aj.simulate(sc_back, opts_s)
+V2 = np.asarray(sol_s.trajectory.V2)
+print(f"{sol_s.status_name()}: max increase of V2 over a step = "
+      f"{np.max(np.diff(V2)) / V2[0]:.2e} V2(0); V2 falls {V2[0]:.4g} -> {V2[-1]:.4g}")
+
+# %% [markdown]
+# ## 6. Robust tuning: plants drawn per minibatch, mean or CVaR
+#
+# Every minibatch draws plants as well as starts (`[montecarlo] rel_*`,
+# `rel_current_speed`, `current_direction_spread`, `rel_tau_max`, ...), and
+# `[tuning] objective = "cvar"` minimises the mean plus the mean of the worst
+# `cvar_alpha` fraction of runs (Rockafellar-Uryasev). Here: a 0.2 m/s cross current
+# whose speed and direction vary per run, thrust limits that vary by +-20 %, and the
+# seven constant gains tuned for the mean and for the CVaR. We compare mean and CVaR
+# on a fresh test batch (fresh starts, fresh plants).
+
+# %%
+ROBUST = ["plant.current_speed=0.2", "plant.current_direction=1.57",
+          "montecarlo.rel_current_speed=0.5", "montecarlo.current_direction_spread=0.5",
+          "plant.tau_u_max=1500.0", "plant.tau_r_max=600.0", "montecarlo.rel_tau_max=0.2",
+          "montecarlo.offset_max=10.0", "montecarlo.heading_min=-1.0",
+          "montecarlo.heading_max=1.0", *TUNING, *{"ci": ["tuning.steps=4"], "full": []}[SIZE]]
+robust = {}
+for obj in ("mean", "cvar"):
+    cfg_r = aj.load_config(overrides=ROBUST + [f"tuning.objective={obj}"])
+    robust[obj] = (cfg_r, tuning.tune(cfg_r, tuning.settings_from_config(cfg_r),
+                                      progress=False))
+cfg_r, res_mean = robust["mean"]
+plant_r = aj.plant_from_config(cfg_r)
+test_r = tuning.sample_batch(jax.random.key(777), max(N_TEST, 10), cfg_r.scenario,
+                             cfg_r.sections["montecarlo"], plant_r)
+rows = ["| on the test batch | mean J | CVaR_0.1 | diverged |", "|---|---|---|---|"]
+th0 = res_mean.space.to_theta(cfg_r.scenario)
+for name, (c, res) in [("Table 3", robust["mean"])] + list(robust.items()):
+    th = th0 if name == "Table 3" else res.space.arrays(res.best_theta)
+    ev = res.model.evaluate(th, test_r)
+    rows.append(f"| {name if name == 'Table 3' else 'tuned for the ' + name} | "
+                f"{ev['J']:.4g} | {ev['cvar']:.4g} | {ev['diverged']:.2f} |")
+display(Markdown("\n".join(rows)))
+
+# %% [markdown]
+# At CI size these are a few steps on tiny batches: indicative only. The benchmarks in
+# `benchmarks/` (`bench_tuning.py`) compare tuned schedules with tuned constants and
+# CVaR with mean tuning at realistic sizes, with stored results.
