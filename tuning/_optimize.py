@@ -37,14 +37,14 @@ import jax
 import numpy as np
 import optax
 
-from auvjax import (ConfigError, SimOptions, check_options, controller_from_config,
+from auvjax import (SCHEMA, ConfigError, SimOptions, check_options, controller_from_config,
                     plant_errors, plant_from_config)
 
 from ._checkpoint import load_state, save_state
 from ._cost import GRADIENTS, CostModel, CostWeights
 from ._objective import check_objective
 from ._search import check_method, search
-from ._params import ParamSpace, build_space, controller_names, parse_tune, to_python
+from ._params import TUNABLE, ParamSpace, build_space, controller_names, parse_tune, to_python
 from ._sampling import batch_sampler, sample_batch
 
 __all__ = ["TuneSettings", "settings_from_config", "TuneResult", "tune"]
@@ -146,8 +146,11 @@ def settings_from_config(cfg, steps=None, batch=None, seed=None, tune=None,
         raise ConfigError(f"tuning.gradient must be one of {', '.join(GRADIENTS)}; "
                           f"got {t['gradient']!r}")
     ctl = controller_from_config(cfg)
+    valid = controller_names(ctl, cfg.scenario)
+    if valid != TUNABLE and t["tune"] == SCHEMA["tuning"]["tune"][0]:
+        t["tune"] = ",".join(valid)  # another controller: by default all its float params
     try:
-        names = parse_tune(t["tune"], controller_names(ctl, cfg.scenario))
+        names = parse_tune(t["tune"], valid)
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
     s = TuneSettings(
