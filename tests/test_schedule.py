@@ -339,3 +339,16 @@ def test_cli_bad_knots_is_one_line_exit_2(tmp_path):
     assert r.returncode == 2, r.stderr
     lines = [ln for ln in r.stderr.strip().splitlines() if ln.strip()]
     assert len(lines) == 1 and "tuning.knots" in lines[0], r.stderr
+
+
+def test_schedule_and_transition_figures(tmp_path):
+    """The tune output's figures/schedule.png and transition.png are drawn from the
+    tuned scenario (k_i(u) against Table 3, f(u) against the sine)."""
+    from tuning._figures import schedule_figures
+
+    space = build_space(aj.Gains._fields, SC, schedule="speed", knots=K,
+                        transition_shape="spline", shape_knots=K)
+    th = {k: np.asarray(v) + 0.1 for k, v in space.to_theta(SC).items()}
+    paths = schedule_figures(SC, space.apply(th, SC), space, str(tmp_path))
+    assert [os.path.basename(p) for p in paths] == ["schedule.png", "transition.png"]
+    assert all(os.path.getsize(p) > 10_000 for p in paths)
