@@ -241,6 +241,13 @@ def _population_sharded(fn, devices: tuple):
     return shard_runs(fn, devices, (P("batch"), P("batch"), P(), P()))[0]
 
 
+def _arrays(theta):
+    """θ with JAX-array leaves: NumPy leaves (θ0, gains.json) and the optimiser's JAX
+    arrays would otherwise be two cache entries of the same jitted program, i.e. a
+    second compile of the gradient at Adam's second step (measured)."""
+    return jax.tree.map(jnp.asarray, theta)
+
+
 #: Gradient modes: ``forward`` (``jax.jacfwd``, cost ~ number of tuned parameters,
 #: memory flat in the horizon) and ``reverse`` (``jax.grad`` through the scan, with
 #: ``SimOptions.checkpoint`` to rematerialise each step).
@@ -314,11 +321,12 @@ class CostModel:
         split over the devices (forward only)."""
         P_ = jax.tree.leaves(thetas)[0].shape[0]
         n = jax.tree.leaves(batch.initial)[0].shape[0]
-        return self._programs(batch, P_ * n)[3](thetas, batch, self._ctx, self._weights)
+        return self._programs(batch, P_ * n)[3](_arrays(thetas), batch, self._ctx,
+                                                self._weights)
 
     def value(self, theta, batch: Batch) -> CostAux:
         """:class:`CostAux` of θ on ``batch`` (forward only)."""
-        return self._programs(batch)[1](theta, batch, self._ctx, self._weights)
+        return self._programs(batch)[1](_arrays(theta), batch, self._ctx, self._weights)
 
     def value_and_grad(self, theta, batch: Batch):
         """``(CostAux, ∇_θ J)`` with ∇J a dict like θ."""
@@ -326,11 +334,11 @@ class CostModel:
 
     def value_grad_terms(self, theta, batch: Batch):
         """``(CostAux, ∇_θ J, RunTerms)``: the gradient and the per-run terms."""
-        return self._programs(batch)[2](theta, batch, self._ctx, self._weights)
+        return self._programs(batch)[2](_arrays(theta), batch, self._ctx, self._weights)
 
     def run_terms(self, theta, batch: Batch) -> RunTerms:
         """Per-run :class:`RunTerms` (leading axis: run)."""
-        return self._programs(batch)[0](theta, batch, self._ctx, self._weights)
+        return self._programs(batch)[0](_arrays(theta), batch, self._ctx, self._weights)
 
     def evaluate(self, theta, batch: Batch, converge_tol: float = 0.1) -> dict:
         """A JSON-ready summary of θ on ``batch``: the penalised cost ``J``, means over
