@@ -132,3 +132,17 @@ def test_bad_distributed_env_exit_2(tmp_path, capsys, monkeypatch):
     monkeypatch.setenv("AUVJAX_DISTRIBUTED", "yes")
     rc = main(["montecarlo", "--out", str(tmp_path / "o"), "--no-progress"])
     assert rc == 2 and "AUVJAX_DISTRIBUTED" in capsys.readouterr().err
+
+
+def test_distributed_env_without_a_cluster_exit_2(tmp_path):
+    """``AUVJAX_DISTRIBUTED=1`` where JAX detects no cluster: one line, status 2."""
+    env = {k: v for k, v in _env().items()
+           if not k.startswith(("SLURM_", "OMPI_", "KUBERNETES_", "JAX_COORDINATOR", "TPU_"))}
+    env["AUVJAX_DISTRIBUTED"] = "1"
+    p = subprocess.run([sys.executable, "-m", "auvjax", "montecarlo", "--n", "2", "--out",
+                        str(tmp_path / "o"), "--no-progress"], env=env, cwd=tmp_path,
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 2, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("auvjax: error: multi-process run:"), \
+        p.stderr
