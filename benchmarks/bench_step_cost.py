@@ -19,6 +19,11 @@ and reports, per trajectory (per batch element):
 erf (sqrt, rsqrt, cbrt and divide are listed separately: they are single
 instructions on AVX-512 and GPUs).
 
+Each ``AUVJAX_TRIG`` mode (``library``: XLA's sin/cos/atan2, as before this change;
+``auto``: the default; ``poly``: every polynomial) is counted in its own subprocess.
+The ``jaxpr`` counts include both branches of a backend choice, so they count calls,
+not cost; ``hlo`` counts what runs.
+
 Usage: ``python benchmarks/bench_step_cost.py [--batch 1024] [--out FILE]``; writes
 ``benchmarks/results/step_cost.json`` by default. Uses only the public auvjax API.
 """
@@ -31,6 +36,8 @@ import json
 import os
 import platform
 import re
+import subprocess
+import sys
 
 import jax
 
@@ -139,21 +146,34 @@ def measure(precision, B):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--batch", type=int, default=1024)
+    ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results",
                                                   "step_cost.json"))
     args = ap.parse_args()
+    if args.child:
+        res = {p: measure(p, args.batch) for p in ("float64", "float32")}
+        print("RESULT " + json.dumps(res))
+        return
     out = {"machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
                        "processor": platform.processor(), "jax": jax.__version__,
                        "backend": jax.default_backend(),
                        "devices": [d.device_kind for d in jax.devices()]},
-           "batch": args.batch, "units": "per trajectory (per batch element)"}
-    for precision in ("float64", "float32"):
-        out[precision] = measure(precision, args.batch)
-        for k, v in out[precision].items():
-            print(f"{precision} {k}: jaxpr transc {v['jaxpr_transcendentals']}, "
-                  f"hlo transc {v['hlo_transcendentals']}, cost transc "
-                  f"{v['cost_transcendentals']:.1f}, flops {v['cost_flops']:.0f}")
-            print("   jaxpr", v["jaxpr"], "\n   hlo", v["hlo"])
+           "batch": args.batch, "units": "per trajectory (per batch element)",
+           "modes": "AUVJAX_TRIG: library = XLA's sin/cos/atan2; auto = the default; "
+                    "poly = every polynomial"}
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    for mode in ("library", "auto", "poly"):
+        env = dict(os.environ, AUVJAX_TRIG=mode,
+                   PYTHONPATH=root + os.pathsep + os.environ.get("PYTHONPATH", ""))
+        p = subprocess.run([sys.executable, __file__, "--child", "--batch", str(args.batch)],
+                           env=env, capture_output=True, text=True, check=True)
+        out[mode] = json.loads([l for l in p.stdout.splitlines()
+                                if l.startswith("RESULT ")][-1][7:])
+        for prec, r in out[mode].items():
+            for k, v in r.items():
+                print(f"{mode:8s} {prec} {k}: jaxpr transc {v['jaxpr_transcendentals']}, "
+                      f"hlo library transc {v['hlo_transcendentals']}, "
+                      f"flops {v['cost_flops']:.0f}  hlo {v['hlo']}")
     os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
     with open(args.out, "w") as fh:
         json.dump(out, fh, indent=1)

@@ -1,12 +1,13 @@
 """Step speed with XLA's library sin/cos/atan2 against auvjax's polynomial ones.
 
-Each configuration runs in its own subprocess (``AUVJAX_TRIG=library`` or ``auto`` is
-read at import), alternating, ``--repeats`` times; the figure is the median
-throughput in trajectory-steps per second of ``auvjax.run_batch`` (paper scenario,
-start x spread over +-10 m, batch ``--batch``, ``--horizon`` s, dt 0.01, all host
-devices) and of one ``auvjax.simulate`` (150 s, metrics only), plus the elementwise
-micro-benchmarks of the functions themselves (4M elements). Compile time is
-excluded from the throughput, reported apart.
+Each configuration runs in its own subprocess (``AUVJAX_TRIG=library``, ``auto`` -- the
+default: polynomial atan2, and sincos in float32 -- or ``poly`` -- every polynomial --
+is read at import), alternating, ``--repeats`` times; the figures are medians. Measured on
+one XLA CPU device: ``jit(vmap(auvjax.simulate))`` of the paper scenario (start x
+spread over +-10 m, batch ``--batch``, ``--horizon`` s, dt 0.01, metrics only) and one
+unbatched run, in trajectory-steps per second of wall time and per second of the
+process's CPU time (steadier on a shared machine), compile apart; and the elementwise
+throughput of ``auvjax.sincos`` / ``auvjax.atan2`` on 4M elements.
 
 Usage: ``python benchmarks/bench_trig.py [--batch 4096] [--horizon 20] [--repeats 3]``;
 writes ``benchmarks/results/trig.json``. Uses only the public auvjax API.
@@ -26,10 +27,27 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 
+def _timed(fn, arg, reps):
+    import jax
+
+    t0, c0 = time.perf_counter(), time.process_time()
+    compiled = fn.lower(arg).compile()
+    compile_wall, compile_cpu = time.perf_counter() - t0, time.process_time() - c0
+    jax.block_until_ready(compiled(arg))
+    walls, cpus = [], []
+    for _ in range(reps):
+        t0, c0 = time.perf_counter(), time.process_time()
+        jax.block_until_ready(compiled(arg))
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+    return {"compile_s": compile_wall, "compile_cpu_s": compile_cpu,
+            "run_s": statistics.median(walls), "run_cpu_s": statistics.median(cpus)}
+
+
 def child(args):
     import jax
 
-    jax.config.update("jax_num_cpu_devices", args.devices)
+    jax.config.update("jax_num_cpu_devices", 1)
     jax.config.update("jax_enable_x64", True)
     import jax.numpy as jnp
     import numpy as np
@@ -37,41 +55,32 @@ def child(args):
     import auvjax as aj
 
     out = {"trig": os.environ.get("AUVJAX_TRIG", "auto"), "devices": len(jax.devices())}
+    B, n_steps = args.batch, round(args.horizon / 0.01)
     for prec in ("float64", "float32"):
         sc = aj.paper_scenario()
-        opts = aj.SimOptions(horizon=args.horizon, precision=prec)
-        q0 = sc.initial
-        B = args.batch
-        ini = jax.tree.map(lambda a: np.full(B, float(a)), q0)._replace(
-            x=float(q0.x) + np.linspace(-10.0, 10.0, B))
-        r = aj.run_batch(sc, opts, ini)
-        n_steps = round(args.horizon / opts.dt)
-        out[f"batch_{prec}"] = {"traj_steps_per_s": B * n_steps / r.info["run_s"],
-                                "run_s": r.info["run_s"], "compile_s": r.info["compile_s"],
-                                "ise_y_e_mean": float(np.mean(r.metrics["ise_y_e"]))}
-        o1 = aj.SimOptions(precision=prec, save_every=None)
-        f = lambda: aj.simulate(sc, o1).final.x
-        t0 = time.perf_counter()
-        jax.block_until_ready(f())
-        first = time.perf_counter() - t0
-        ts = []
-        for _ in range(3):
-            t0 = time.perf_counter()
-            jax.block_until_ready(f())
-            ts.append(time.perf_counter() - t0)
-        out[f"single_{prec}"] = {"steps_per_s": 15000 / min(ts), "first_call_s": first}
+        opts = aj.SimOptions(horizon=args.horizon, precision=prec, save_every=None)
+        one = lambda dx: aj.simulate(  # noqa: E731
+            sc._replace(initial=sc.initial._replace(x=sc.initial.x + dx)), opts).metrics.ise_y_e
+        r = _timed(jax.jit(jax.vmap(one)), jnp.linspace(-10.0, 10.0, B), 3)
+        r["traj_steps_per_s"] = B * n_steps / r["run_s"]
+        r["traj_steps_per_cpu_s"] = B * n_steps / r["run_cpu_s"]
+        out[f"batch_{prec}"] = r
+        r = _timed(jax.jit(one), jnp.float64(0.0), 20)
+        r["steps_per_s"] = n_steps / r["run_s"]
+        r["steps_per_cpu_s"] = n_steps / r["run_cpu_s"]
+        out[f"single_{prec}"] = r
         dt = jnp.float64 if prec == "float64" else jnp.float32
         x = jnp.asarray(np.random.default_rng(0).uniform(-20, 20, 1 << 22), dt)
         y = jnp.asarray(np.random.default_rng(1).uniform(-20, 20, 1 << 22), dt)
-        fs = {"sincos": (jax.jit(aj.sincos), (x,)), "atan2": (jax.jit(aj.atan2), (y, x))}
-        for name, (fn, a) in fs.items():
+        for name, (fn, a) in {"sincos": (jax.jit(aj.sincos), (x,)),
+                              "atan2": (jax.jit(aj.atan2), (y, x))}.items():
             jax.block_until_ready(fn(*a))
-            ts = []
+            cs = []
             for _ in range(5):
-                t0 = time.perf_counter()
+                c0 = time.process_time()
                 jax.block_until_ready(fn(*a))
-                ts.append(time.perf_counter() - t0)
-            out[f"{name}_{prec}_M_per_s"] = x.size / statistics.median(ts) / 1e6
+                cs.append(time.process_time() - c0)
+            out[f"{name}_{prec}_M_per_cpu_s"] = x.size / statistics.median(cs) / 1e6
     print("RESULT " + json.dumps(out))
 
 
@@ -80,18 +89,18 @@ def main():
     ap.add_argument("--batch", type=int, default=4096)
     ap.add_argument("--horizon", type=float, default=20.0)
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--devices", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--out", default=os.path.join(HERE, "results", "trig.json"))
     args = ap.parse_args()
     if args.child:
         return child(args)
-    runs = {"library": [], "auto": []}
+    runs = {"library": [], "auto": [], "poly": []}
     for _ in range(args.repeats):
         for trig in runs:
             env = dict(os.environ, AUVJAX_TRIG=trig)
+            env["PYTHONPATH"] = os.path.dirname(HERE) + os.pathsep + env.get("PYTHONPATH", "")
             cmd = [sys.executable, __file__, "--child", "--batch", str(args.batch),
-                   "--horizon", str(args.horizon), "--devices", str(args.devices)]
+                   "--horizon", str(args.horizon)]
             p = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
             line = [l for l in p.stdout.splitlines() if l.startswith("RESULT ")][-1]
             runs[trig].append(json.loads(line[7:]))
@@ -109,17 +118,22 @@ def main():
     summary = {}
     for prec in ("float64", "float32"):
         for trig in runs:
+            b, o = f"batch_{prec}", f"single_{prec}"
             summary[f"{trig}_{prec}"] = {
-                "batch_traj_steps_per_s": med(trig, f"batch_{prec}", "traj_steps_per_s"),
-                "batch_compile_s": med(trig, f"batch_{prec}", "compile_s"),
-                "single_steps_per_s": med(trig, f"single_{prec}", "steps_per_s"),
-                "sincos_M_per_s": med(trig, f"sincos_{prec}_M_per_s"),
-                "atan2_M_per_s": med(trig, f"atan2_{prec}_M_per_s"),
+                "batch_traj_steps_per_s": med(trig, b, "traj_steps_per_s"),
+                "batch_traj_steps_per_cpu_s": med(trig, b, "traj_steps_per_cpu_s"),
+                "batch_compile_cpu_s": med(trig, b, "compile_cpu_s"),
+                "single_steps_per_s": med(trig, o, "steps_per_s"),
+                "single_steps_per_cpu_s": med(trig, o, "steps_per_cpu_s"),
+                "single_compile_cpu_s": med(trig, o, "compile_cpu_s"),
+                "sincos_M_per_cpu_s": med(trig, f"sincos_{prec}_M_per_cpu_s"),
+                "atan2_M_per_cpu_s": med(trig, f"atan2_{prec}_M_per_cpu_s"),
             }
-        summary[f"speedup_batch_{prec}"] = (summary[f"auto_{prec}"]["batch_traj_steps_per_s"]
-                                            / summary[f"library_{prec}"]["batch_traj_steps_per_s"])
-        summary[f"speedup_single_{prec}"] = (summary[f"auto_{prec}"]["single_steps_per_s"]
-                                             / summary[f"library_{prec}"]["single_steps_per_s"])
+        for what in ("batch_traj_steps_per_cpu_s", "single_steps_per_cpu_s",
+                     "batch_traj_steps_per_s", "single_steps_per_s"):
+            for trig in ("auto", "poly"):
+                summary[f"speedup_{trig}_{what}_{prec}"] = (
+                    summary[f"{trig}_{prec}"][what] / summary[f"library_{prec}"][what])
     res = {"machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
                        "processor": platform.processor(), "loadavg": os.getloadavg()},
            "batch": args.batch, "horizon_s": args.horizon, "repeats": args.repeats,

@@ -68,14 +68,16 @@ def test_atan2_matches_numpy(dtype, atol):
     assert float(aj.atan2(0.0, 0.0)) == 0.0 and float(aj.atan2(0.0, 5.0)) == 0.0
 
 
-def test_polynomials_are_what_the_cpu_runs():
-    """On CPU the compiled closed-loop functions hold no library sin/cos/atan2."""
-    if jax.default_backend() != "cpu" or aj._numerics.TRIG == "library":
-        pytest.skip("library functions selected")
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_polynomials_are_what_the_cpu_runs(dtype):
+    """On CPU the compiled functions hold no library atan2, nor sin/cos in float32 (in
+    float64 the default keeps XLA's sin/cos: auvjax._numerics)."""
+    if jax.default_backend() != "cpu" or aj._numerics.TRIG != "auto":
+        pytest.skip("not the default CPU selection")
     text = jax.jit(lambda x: (aj.sincos(x), aj.atan2(x, 1.0 + x))).lower(
-        jnp.ones(4)).compile().as_text()
-    for op in (" sine(", " cosine(", " atan2("):
-        assert op not in text
+        jnp.ones(4, dtype)).compile().as_text()
+    assert " atan2(" not in text
+    assert (" sine(" in text) == (dtype == np.float64)
 
 
 def test_derivatives_are_the_closed_forms_and_finite_at_the_origin():
@@ -114,7 +116,7 @@ json.dump(out, open(sys.argv[1], "w"))
 
 
 def test_paper_run_equals_the_library_functions_run(paper_run, tmp_path):
-    """The whole 150 s paper run (float64) with this backend's sincos/atan2 equals the
+    """The whole 150 s paper run (float64) with this backend's atan2 (and sincos) equals the
     same run with XLA's library sin/cos/atan2 (an independent evaluation, in a
     subprocess with ``AUVJAX_TRIG=library``) to 1e-12 of each signal's range."""
     path = tmp_path / "ref.json"
