@@ -77,8 +77,8 @@ def test_keys_from_toml_and_set_reach_the_parameters(tmp_path):
     p = c.default_params(cfg.scenario)
     assert isinstance(p, PaperCurrentParams) and p.gamma == 0.03
     assert p.paper.gains.k2 == 7.0  # the paper's gains stay in [gains]
-    cfg2 = aj.load_config(files=[f], overrides=["controller.gamma=0.05"])  # --set wins
-    assert aj.controller_from_config(cfg2).default_params(cfg2.scenario).gamma == 0.05
+    cfg2 = aj.load_config(files=[f], overrides=["controller.gamma=0.07"])  # --set wins
+    assert aj.controller_from_config(cfg2).default_params(cfg2.scenario).gamma == 0.07
     # explicit params still win over the configured defaults
     assert aj.Configured(PaperCurrentController(), (("gamma", 0.5),)).default_params(
         cfg.scenario).gamma == 0.5
