@@ -7,16 +7,17 @@ is not selected, so that its (discarded) derivative cannot be NaN, since
 ``0 * nan = nan`` would otherwise leak through ``jnp.where`` in reverse mode.
 
 The trigonometric functions of the closed loop go through :func:`sincos` and
-:func:`atan2`. On CPU they are the polynomial versions of :mod:`auvjax._trig` where
-that was measured to pay (benchmarks/bench_trig.py): ``atan2`` in float32 and float64,
-``sincos`` in float32; elsewhere (GPU, other dtypes) the library functions. The
-float64 polynomial ``sincos`` is faster too (1.65x the batched step), but XLA contracts
-its multiply-adds into FMAs differently in differently fused programs, so that two
+:func:`atan2`. On CPU in float32 they are the polynomial versions of
+:mod:`auvjax._trig`, which was measured to pay there (1.8x the batched step per CPU
+second, benchmarks/bench_trig.py); elsewhere (float64, GPU, other dtypes) XLA's library
+functions. In float64 the polynomials did not pay as a default: the polynomial
+``atan2`` alone made the batched step slower (0.87x: XLA fused the step differently and
+recomputed more sin/cos), and with the polynomial ``sincos`` too (1.6x faster) XLA
+contracts its multiply-adds into FMAs differently in differently fused programs, so two
 programs that must agree bit for bit (a traced ``under`` flag against
-``mode="under"``, tests/test_controller.py) differed in the last bit; float64 keeps
-XLA's ``sin``/``cos``. The environment variable ``AUVJAX_TRIG`` (read at import)
-selects ``library`` (XLA's everywhere) or ``poly`` (the polynomials for float64 sincos
-too), for benchmarks.
+``mode="under"``, tests/test_controller.py) differed in the last bit. The environment
+variable ``AUVJAX_TRIG`` (read at import) selects ``library`` (XLA's everywhere) or
+``poly`` (the polynomials in float64 too), for benchmarks.
 """
 
 from __future__ import annotations
@@ -39,12 +40,10 @@ if TRIG not in ("auto", "library", "poly"):
     raise ValueError(f"AUVJAX_TRIG must be auto, library or poly, got {TRIG!r}")
 
 
-def _poly_ok(x, fn: str) -> bool:
+def _poly_ok(x) -> bool:
     if TRIG == "library":
         return False
-    if fn == "sincos" and x.dtype == np.float64:
-        return TRIG == "poly"
-    return x.dtype in (np.float32, np.float64)
+    return x.dtype == np.float32 or (x.dtype == np.float64 and TRIG == "poly")
 
 
 def _lib_sincos(x):
@@ -56,7 +55,7 @@ def sincos(x):
     """``(sin x, cos x)`` [x in rad], one argument reduction for both (see the module
     docstring for which implementation). Derivative ``(cos x, -sin x) dx``."""
     x = jnp.asarray(x)
-    if not _poly_ok(x, "sincos"):
+    if not _poly_ok(x):
         return _lib_sincos(x)
     return jax.lax.platform_dependent(x, cpu=poly_sincos, default=_lib_sincos)
 
@@ -74,7 +73,7 @@ def atan2(y, x):
     ``(x dy - y dx) / (x^2 + y^2)``, taken as 0 at the origin (where atan2 is 0)."""
     y, x = jnp.asarray(y), jnp.asarray(x)
     y, x = jnp.broadcast_arrays(*[a.astype(jnp.result_type(y, x)) for a in (y, x)])
-    if not _poly_ok(x, "atan2"):
+    if not _poly_ok(x):
         return jnp.arctan2(y, x)
     return jax.lax.platform_dependent(y, x, cpu=poly_atan2, default=jnp.arctan2)
 

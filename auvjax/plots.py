@@ -27,7 +27,6 @@ from pathlib import Path as _FsPath
 from typing import TYPE_CHECKING, Iterable, Optional
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from ._transition import Transition, transition_factor
@@ -53,6 +52,10 @@ __all__ = [
 
 #: Resolution of the written PNGs (small files, readable on screen).
 DPI = 110
+
+#: The JAX evaluations behind the figures, compiled once each (eager op by op was slow).
+_transition_curve = jax.jit(transition_factor)
+_path_points = jax.jit(lambda path, eta: jax.vmap(path.point)(eta))
 
 _FULL = "#9ecae1"  # fully actuated, f = 0
 _TRANS = "#fdd0a2"  # transition, 0 < f < 1
@@ -114,7 +117,7 @@ def fig_transition(u1: float, u2: float, k_us: Iterable[float] = (1.0, 0.5),
     tr = Transition(float(u1), float(u2))
     fig, (ax,) = _new()
     for k_u in k_us:
-        f = np.asarray(transition_factor(jnp.asarray(u), tr, float(k_u)))
+        f = np.asarray(_transition_curve(u, tr, float(k_u)))
         ax.plot(u, f, label=f"$k_u$ = {k_u:g}")
     for val, name in ((u1, "$u_1$"), (u2, "$u_2$")):
         ax.axvline(val, color="gray", ls="--", lw=0.8)
@@ -323,10 +326,11 @@ def path_samples(path, eta, n=800):
     virtual target's points at ``eta``: two ``(2, k)`` arrays [m]."""
     lo, hi = float(np.min(eta)), float(np.max(eta))
     pad = 0.02 * max(hi - lo, 1.0)
-    grid = jnp.linspace(lo - pad, hi + pad, n)
-    xs, ys = jax.vmap(path.point)(grid)
-    txy = jax.vmap(path.point)(jnp.asarray(eta))
-    return np.stack([np.asarray(xs), np.asarray(ys)]), np.stack([np.asarray(a) for a in txy])
+    grid = np.linspace(lo - pad, hi + pad, n)
+    eta = np.asarray(eta)
+    xs, ys = _path_points(path, np.concatenate([grid, eta.astype(grid.dtype)]))
+    xs, ys = np.asarray(xs), np.asarray(ys)
+    return np.stack([xs[:n], ys[:n]]), np.stack([xs[n:], ys[n:]])
 
 
 def write_paper_figures(traj, scenario, outdir, summary: Optional[dict] = None) -> list:
@@ -368,7 +372,7 @@ def write_paper_figures(traj, scenario, outdir, summary: Optional[dict] = None) 
     written = []
     for name, fig in figs.items():
         p = outdir / f"{name}.png"
-        fig.savefig(p, dpi=DPI)
+        fig.savefig(p, dpi=DPI, pil_kwargs={"compress_level": 1})  # zlib 1: -17% CPU, +10% size
         written.append(p)
     return written
 
@@ -397,8 +401,8 @@ def write_compare_figures(trajs: dict, scenario, outdir, horizon: float, title: 
     written = []
     etas = np.concatenate([np.asarray(tr.eta) for tr in trajs.values()])
     lo, hi = float(etas.min()), float(etas.max())
-    grid = jnp.linspace(lo, hi + 0.02 * max(hi - lo, 1.0), 800)
-    px, py = (np.asarray(a) for a in jax.vmap(scenario.path.point)(grid))
+    grid = np.linspace(lo, hi + 0.02 * max(hi - lo, 1.0), 800)
+    px, py = (np.asarray(a) for a in _path_points(scenario.path, grid))
 
     fig = _figure(figsize=(6.4, 5.2))
     ax = fig.subplots()

@@ -70,14 +70,14 @@ def test_atan2_matches_numpy(dtype, atol):
 
 @pytest.mark.parametrize("dtype", [np.float32, np.float64])
 def test_polynomials_are_what_the_cpu_runs(dtype):
-    """On CPU the compiled functions hold no library atan2, nor sin/cos in float32 (in
-    float64 the default keeps XLA's sin/cos: auvjax._numerics)."""
+    """On CPU the compiled functions hold no library sin/cos/atan2 in float32, and
+    XLA's in float64 (the default selection: auvjax._numerics)."""
     if jax.default_backend() != "cpu" or aj._numerics.TRIG != "auto":
         pytest.skip("not the default CPU selection")
     text = jax.jit(lambda x: (aj.sincos(x), aj.atan2(x, 1.0 + x))).lower(
         jnp.ones(4, dtype)).compile().as_text()
-    assert " atan2(" not in text
-    assert (" sine(" in text) == (dtype == np.float64)
+    for op in (" sine(", " cosine(", " atan2("):
+        assert (op in text) == (dtype == np.float64), op
 
 
 def test_derivatives_are_the_closed_forms_and_finite_at_the_origin():
@@ -107,7 +107,7 @@ import jax
 jax.config.update("jax_enable_x64", True)
 import numpy as np
 import auvjax as aj
-assert aj._numerics.TRIG == "library"
+assert aj._numerics.TRIG == sys.argv[2]
 sol = aj.simulate(aj.paper_scenario(), aj.SimOptions(save_every=10, precision="float64"))
 out = {k: np.asarray(v).tolist() for k, v in sol.trajectory._asdict().items()}
 out.update({"metric_" + k: float(v) for k, v in sol.metrics._asdict().items()})
@@ -115,13 +115,15 @@ json.dump(out, open(sys.argv[1], "w"))
 """
 
 
-def test_paper_run_equals_the_library_functions_run(paper_run, tmp_path):
-    """The whole 150 s paper run (float64) with this backend's atan2 (and sincos) equals the
-    same run with XLA's library sin/cos/atan2 (an independent evaluation, in a
-    subprocess with ``AUVJAX_TRIG=library``) to 1e-12 of each signal's range."""
+def test_paper_run_with_polynomials_equals_the_library_run(paper_run, tmp_path):
+    """The whole 150 s paper run (float64) with the polynomial sincos/atan2 (a
+    subprocess with ``AUVJAX_TRIG=poly``) equals the session's run (XLA's library
+    functions in float64, or the polynomials if the session runs with
+    ``AUVJAX_TRIG=poly``: then against ``library``) to 1e-12 of each signal's range."""
     path = tmp_path / "ref.json"
-    env = dict(os.environ, AUVJAX_TRIG="library", JAX_PLATFORMS="cpu")
-    subprocess.run([sys.executable, "-c", _REFERENCE, str(path)], env=env, check=True,
+    other = "library" if aj._numerics.TRIG == "poly" else "poly"
+    env = dict(os.environ, AUVJAX_TRIG=other, JAX_PLATFORMS="cpu")
+    subprocess.run([sys.executable, "-c", _REFERENCE, str(path), other], env=env, check=True,
                    cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     ref = json.loads(path.read_text())
     tr = paper_run.trajectory._asdict()
