@@ -328,3 +328,30 @@ def test_montecarlo_with_a_non_paper_controller(tmp_path):
     sol = aj.simulate(cfg.scenario._replace(initial=ini), cfg.sim,
                       controller=ILOSPIDController())
     assert ise == pytest.approx(float(sol.metrics.ise_y_e), rel=1e-9)
+
+
+def test_tune_a_non_paper_controller_by_name(tmp_path):
+    """``tune`` honours ``[controller] type``: ``--tune`` names ilos-pid's own parameters,
+    the runs use that controller, and gains.toml (with its type) loads back into
+    ``simulate --config``, giving the tuned values."""
+    out = tmp_path / "tune"
+    rc, _, err = _main(["tune", "--steps", "2", "--batch", "2", "--set", "tuning.heldout=2",
+                        "--set", "tuning.horizon=2", "--set", "sim.horizon=2",
+                        "--set", "sim.dt=0.02", "--set", "controller.type=ilos-pid",
+                        "--tune", "Delta,omega_n", "--no-figures", "--no-progress",
+                        "--out", str(out)])
+    assert rc == 0, err
+    secs = tomllib.loads((out / "gains.toml").read_text())
+    assert set(secs) == {"controller"} and secs["controller"]["type"] == "ilos-pid"
+    assert set(secs["controller"]) == {"type", "Delta", "omega_n"}
+    report = json.loads((out / "gains.json").read_text())
+    assert report["tuned"] == ["Delta", "omega_n"]
+    cfg = aj.load_config(files=[out / "gains.toml"])
+    p = aj.controller_from_config(cfg).default_params(cfg.scenario)
+    assert isinstance(p, ILOSPIDParams)
+    assert p.Delta == secs["controller"]["Delta"] and p.omega_n == secs["controller"]["omega_n"]
+    assert p.sigma == ILOSPIDParams().sigma  # an untuned key keeps its default
+    # a paper gain is not a parameter of ilos-pid
+    rc, _, err = _main(["tune", "--steps", "1", "--set", "controller.type=ilos-pid",
+                        "--tune", "k2", "--out", str(tmp_path / "bad")])
+    assert rc == 2 and "tuning.tune" in err and "k2" in err

@@ -188,6 +188,8 @@ def write_outputs(out_dir, cfg, result, converge_tol=0.1, figures=True) -> dict:
         return report
     os.makedirs(out_dir, exist_ok=True)
     secs = sections_of(result.best_values, cfg.scenario, result.space)
+    if "controller" in secs:  # another controller's keys load back only with its type
+        secs["controller"] = {"type": cfg["controller"]["type"], **secs["controller"]}
     with open(os.path.join(out_dir, "gains.toml"), "w") as fh:
         fh.write("# tuned by `auvjax tune` (best held-out step "
                  f"{result.best_step} of {result.step})\n" + to_toml(secs))

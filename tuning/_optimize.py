@@ -37,8 +37,8 @@ import jax
 import numpy as np
 import optax
 
-from auvjax import (SCHEMA, ConfigError, SimOptions, check_options, controller_from_config,
-                    is_writer, plant_errors, plant_from_config)
+from auvjax import (SCHEMA, ConfigError, PaperController, SimOptions, check_options,
+                    controller_from_config, is_writer, plant_errors, plant_from_config)
 
 from ._checkpoint import load_state, save_state
 from ._cost import GRADIENTS, CostModel, CostWeights
@@ -258,11 +258,15 @@ def tune(cfg, settings: TuneSettings, out_dir: Optional[str] = None, resume: boo
         stop_after: stop after this many steps of *this* call (checkpoint written),
             as if interrupted; ``None`` runs to ``settings.steps``.
         progress: show a tqdm bar (loss, held-out loss, gradient norm).
-        controller: the :class:`auvjax.Controller` of the runs (default: the paper's, in
-            ``[sim] mode``); the tuned names set the scenario values its default
-            parameters read.
+        controller: the :class:`auvjax.Controller` of the runs (default: the configured
+            one, :func:`auvjax.controller_from_config`; for the paper's, in ``[sim]
+            mode``, the tuned names set the scenario values its default parameters read;
+            for another, they are fields of its parameters).
     """
     s = settings
+    if controller is None:  # the configured controller ([controller] type), if not the paper's
+        configured = controller_from_config(cfg)
+        controller = None if isinstance(configured, PaperController) else configured
     ckpt = os.path.join(out_dir, CHECKPOINT) if out_dir else None
     fp = _fingerprint(s, cfg, controller)
     if resume:  # refuse before any work

@@ -34,18 +34,8 @@ from .._state import State
 from .._transition import Transition, blend_factor
 from .._vehicle import VehicleParams, body_accelerations, current_forces, kinematics
 
-__all__ = [
-    "Gains",
-    "Reference",
-    "ControllerParams",
-    "ControlOutput",
-    "control",
-    "gains_at",
-    "f_beta",
-    "tau_v_full",
-    "yaw_reference",
-    "yaw_rates",
-]
+__all__ = ["Gains", "Reference", "ControllerParams", "ControlOutput", "control", "gains_at",
+           "f_beta", "tau_v_full", "yaw_reference", "yaw_rates"]
 
 
 class Gains(NamedTuple):
