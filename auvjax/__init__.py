@@ -87,6 +87,7 @@ from .batch import check_montecarlo as check_montecarlo
 from .batch import batch_devices as batch_devices
 from .batch import default_cpu_devices as default_cpu_devices
 from .batch import fetch_batch as fetch_batch
+from .batch import first_difference as first_difference
 from .batch import init_distributed as init_distributed
 from .batch import is_writer as is_writer
 from .batch import run_batch as run_batch

@@ -38,12 +38,13 @@ import numpy as np
 import optax
 
 from auvjax import (SCHEMA, ConfigError, PaperController, SimOptions, check_options,
-                    controller_from_config, is_writer, plant_errors, plant_from_config)
+                    controller_from_config, first_difference, is_writer, plant_errors,
+                    plant_from_config)
 
 from ._checkpoint import load_state, save_state
 from ._cost import GRADIENTS, CostModel, CostWeights
 from ._objective import check_objective
-from ._search import check_method, search
+from ._search import check_method, heldout_best, search
 from ._params import TUNABLE, ParamSpace, build_space, controller_names, parse_tune, to_python
 from ._sampling import batch_sampler, sample_batch
 
@@ -235,16 +236,6 @@ def _fingerprint(s: TuneSettings, cfg, controller=None) -> dict:
 _save, _load = save_state, load_state  # the checkpoint file (tuning._checkpoint)
 
 
-def _first_difference(a, b, prefix=""):
-    if isinstance(a, dict) and isinstance(b, dict):
-        for k in sorted(set(a) | set(b)):
-            d = _first_difference(a.get(k), b.get(k), f"{prefix}{k}.")
-            if d:
-                return d
-        return None
-    return None if a == b else (prefix.rstrip("."), a, b)
-
-
 def tune(cfg, settings: TuneSettings, out_dir: Optional[str] = None, resume: bool = False,
          stop_after: Optional[int] = None, progress: bool = True,
          controller=None) -> TuneResult:
@@ -273,7 +264,7 @@ def tune(cfg, settings: TuneSettings, out_dir: Optional[str] = None, resume: boo
         if not ckpt or not os.path.exists(ckpt):
             raise ValueError(f"--resume: no checkpoint at {ckpt!r}")
         with np.load(ckpt, allow_pickle=False) as z:
-            diff = _first_difference(json.loads(str(z["meta"]))["fingerprint"], fp)
+            diff = first_difference(json.loads(str(z["meta"]))["fingerprint"], fp)
         if diff:
             raise ValueError(
                 f"--resume: the checkpoint in {out_dir!r} was written with {diff[0]} = "
@@ -351,12 +342,8 @@ def tune(cfg, settings: TuneSettings, out_dir: Optional[str] = None, resume: boo
                        effort=float(aux.effort), diverged=float(aux.diverged),
                        bad_grad=int(aux.bad_grad), grad_norm=gnorm, heldout=math.nan,
                        heldout_diverged=math.nan)
-            new_best = None
-            if (step + 1) % s.eval_every == 0 or step + 1 == s.steps:
-                h = model.value(theta_next, heldout)
-                rec["heldout"], rec["heldout_diverged"] = float(h.objective), float(h.diverged)
-                if float(h.objective) < best_J and float(h.diverged) <= baseline["diverged"]:
-                    new_best = (theta_next, float(h.objective), step + 1)
+            new_best = heldout_best(model, s, heldout, theta_next, step + 1, rec, best_J,
+                                    baseline)
             rec["wall"] = time.perf_counter() - t0
             # commit the step (nothing above changed the state)
             theta, opt_state, key, step = theta_next, opt_next, key_next, step + 1

@@ -48,10 +48,24 @@ try:  # optional: the `cmaes` extra
 except ImportError:  # pragma: no cover - depends on the environment
     cma = None
 
-__all__ = ["METHODS", "check_method", "search"]
+__all__ = ["METHODS", "check_method", "heldout_best", "search"]
 
 #: ``[tuning] method`` values.
 METHODS = ("adam", "cmaes", "random")
+
+
+def heldout_best(model, s, heldout, theta, step: int, rec: dict, best_J: float, baseline):
+    """The held-out evaluation after ``step`` (every ``s.eval_every`` steps and at the
+    last), shared by every method: fills ``rec["heldout"]``, ``rec["heldout_diverged"]``
+    and returns ``(theta, J, step)`` if ``theta`` is the new best (a lower held-out
+    objective, diverging no more than the paper's gains), else ``None``."""
+    if step % s.eval_every and step != s.steps:
+        return None
+    h = model.value(theta, heldout)
+    rec["heldout"], rec["heldout_diverged"] = float(h.objective), float(h.diverged)
+    if float(h.objective) < best_J and float(h.diverged) <= baseline["diverged"]:
+        return (theta, float(h.objective), step)
+    return None
 
 
 def check_method(method: str, popsize: int, sigma: float) -> None:
@@ -176,12 +190,8 @@ def search(model, s, space, heldout, draw, theta0, baseline, *, ckpt, fp, resume
                        effort=float(aux.effort[i]), diverged=float(aux.diverged[i]),
                        bad_grad=0, grad_norm=math.nan, heldout=math.nan,
                        heldout_diverged=math.nan)
-            new_best = None
-            if (step + 1) % s.eval_every == 0 or step + 1 == s.steps:
-                h = model.value(theta_next, heldout)
-                rec["heldout"], rec["heldout_diverged"] = float(h.objective), float(h.diverged)
-                if float(h.objective) < best_J and float(h.diverged) <= baseline["diverged"]:
-                    new_best = (theta_next, float(h.objective), step + 1)
+            new_best = heldout_best(model, s, heldout, theta_next, step + 1, rec, best_J,
+                                    baseline)
             rec["wall"] = time.perf_counter() - t0
             theta, key, step = theta_next, key_next, step + 1
             history.append(rec)

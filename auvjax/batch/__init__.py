@@ -1,6 +1,7 @@
 """Batches of independent runs (Monte Carlo): sampling, devices, running, statistics."""
 
 from .chunks import ChunkStore as ChunkStore
+from .chunks import first_difference as first_difference
 from .devices import DEFAULT_MAX_CHUNK as DEFAULT_MAX_CHUNK
 from .devices import batch_devices as batch_devices
 from .devices import default_cpu_devices as default_cpu_devices

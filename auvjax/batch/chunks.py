@@ -21,16 +21,19 @@ import numpy as np
 
 from .._errors import ConfigError
 
-__all__ = ["ChunkStore"]
+__all__ = ["ChunkStore", "first_difference"]
 
 MANIFEST = "manifest.json"
 _CHUNKING = ("n_runs", "chunk", "n_chunks")
 
 
-def _first_difference(a, b, prefix=""):
+def first_difference(a, b, prefix=""):
+    """The first difference of two fingerprints (nested dicts, keys in sorted order):
+    ``(dotted key, a's value, b's value)``, or ``None`` if equal. The resume checks of
+    :class:`ChunkStore` and of the tuner's checkpoints name it."""
     if isinstance(a, dict) and isinstance(b, dict):
         for k in sorted(set(a) | set(b)):
-            d = _first_difference(a.get(k), b.get(k), f"{prefix}{k}.")
+            d = first_difference(a.get(k), b.get(k), f"{prefix}{k}.")
             if d:
                 return d
         return None
@@ -77,7 +80,7 @@ class ChunkStore:
             old = dict(self._manifest().get("fingerprint", {}))
             for k in _CHUNKING:  # checked by begin(), once the chunk size is known
                 old.pop(k, None)
-            diff = _first_difference(old, self.fingerprint)
+            diff = first_difference(old, self.fingerprint)
             if diff:
                 raise ConfigError(
                     f"{option}: the batch in {str(self.dir)!r} was run with {diff[0]} = "
@@ -115,7 +118,7 @@ class ChunkStore:
         manifest = self.dir / MANIFEST
         if self.resume:
             old = self._manifest()["fingerprint"]
-            diff = _first_difference(old, fp)
+            diff = first_difference(old, fp)
             if diff:
                 raise ConfigError(
                     f"{self.option}: the batch in {str(self.dir)!r} was run with {diff[0]} "
