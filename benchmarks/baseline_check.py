@@ -14,15 +14,10 @@
 from __future__ import annotations
 
 import functools
-import os
 import statistics
-import sys
 import time
 
-# this tree's auvjax, ahead of any installed copy (``python benchmarks/x.py`` puts only
-# benchmarks/ on the path)
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-import jax  # noqa: E402
+import jax
 
 jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402

@@ -51,7 +51,8 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, HERE)
-sys.path.insert(0, ROOT)  # this tree's auvjax, not another checkout's editable install
+if __name__ == "__main__":  # run as a script: this tree's auvjax, ahead of an installed copy
+    sys.path.insert(0, ROOT)  # (imported by the tests, it leaves their sys.path alone)
 
 DEFAULT_SECTIONS = ("baselines", "simulate", "montecarlo")
 from run_all_docs import ALL_SECTIONS, machine_line, write_docs  # noqa: E402
