@@ -35,3 +35,27 @@ RTOL = {"float64": 1e-9, "float32": 1e-4}
 def paper_run():
     """The paper scenario, 150 s, dt = 0.01 s, saved every 10 steps (float64)."""
     return aj.simulate(aj.paper_scenario(), aj.SimOptions(save_every=10, precision="float64"))
+
+
+#: Tests that take a minute or more of one core each (a fresh kernel, several processes,
+#: every block of a guide). They are started first, so that with ``pytest-xdist`` (the
+#: default, ``-n auto`` in pyproject.toml) the other worker's short tests fill the time
+#: and no worker is left with a long test at the end.
+LONG_FIRST = ("test_notebooks.py::test_notebook_runs", "test_distributed.py::",
+              "test_docs.py::test_python_blocks_run", "test_cli_tune.py::")
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = lambda item: next((i for i, k in enumerate(LONG_FIRST) if k in item.nodeid),
+                             len(LONG_FIRST))
+    items.sort(key=rank)  # stable: the collection order otherwise
+
+
+def pytest_xdist_auto_num_workers(config):
+    """``-n auto``: one worker per core, at most 4 (each worker is a JAX process that
+    compiles the closed loop; more workers than cores only contend)."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:
+        cores = os.cpu_count() or 1
+    return max(1, min(cores, 4))

@@ -145,6 +145,28 @@ def test_rates_with_schedule_match_finite_differences(sched_run):
         assert err.max() < 1e-6, (name, err.max())
 
 
+@pytest.mark.parametrize("mode", ["transition", "under", "full"])
+def test_hand_rates_with_schedule_equal_autodiff(sched_run, mode):
+    """The hand-derived rates with the gains' own rates (dk_i/du u_dot, d2k0/du2 u_dot^2
+    + dk0/du u_ddot) equal autodiff of the scheduled, spline-shaped law (the definition)
+    for every output, at states of the run across the knots with perturbed v, r, psi.
+    Without the schedule terms s_ddot alone is off by 0.67 of its range (measured)."""
+    tr = sched_run.trajectory
+    idx = np.linspace(5, len(np.asarray(tr.t)) - 5, 12).astype(int)
+    noise = np.random.default_rng(0).normal(0.0, 0.05, (3, len(idx)))
+    q = aj.State(*(jnp.asarray(np.asarray(getattr(tr, f))[idx]) for f in aj.State._fields))
+    q = q._replace(v=q.v + noise[0], r=q.r + noise[1], psi=q.psi + noise[2])
+    assert np.ptp(np.asarray(q.u)) > 0.3
+    cp = SCHED_SC.controller()
+    both = jax.jit(jax.vmap(lambda qi: [aj.control(qi, cp, SCHED_SC.path, mode, d)
+                                        for d in ("analytic", "autodiff")]))
+    hand, auto = both(q)
+    for name, a, b in zip(aj.ControlOutput._fields, hand, auto):
+        a, b = np.asarray(a), np.asarray(b)
+        np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-10 * max(1.0, np.abs(b).max()),
+                                   err_msg=f"{name} ({mode})")
+
+
 def test_constant_schedule_reproduces_the_controller():
     """A schedule of zero log-ratios gives the constant-gain law: the gains bit for bit
     (above), the commands to round-off against the same (autodiff) rates."""

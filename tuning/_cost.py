@@ -243,10 +243,13 @@ def _population_sharded(fn, devices: tuple):
 
 
 def _arrays(theta):
-    """θ with JAX-array leaves: NumPy leaves (θ0, gains.json) and the optimiser's JAX
-    arrays would otherwise be two cache entries of the same jitted program, i.e. a
-    second compile of the gradient at Adam's second step (measured)."""
-    return jax.tree.map(jnp.asarray, theta)
+    """θ as uncommitted JAX arrays on the default device, whatever it came as: NumPy
+    leaves (θ0, gains.json), or the optimiser's outputs, which with several devices are
+    replicated over the batch mesh. Each kind would otherwise be its own cache entry of
+    the same jitted program: a second trace and compile of the gradient at Adam's
+    second step (measured: 6 s of tracing and 6 s of compiling with 2 devices). θ is a
+    few dozen numbers; the round trip through the host is free."""
+    return jax.tree.map(lambda a: jnp.asarray(np.asarray(a)), theta)
 
 
 #: Gradient modes: ``forward`` (``jax.jacfwd``, cost ~ number of tuned parameters,

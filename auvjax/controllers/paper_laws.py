@@ -306,20 +306,39 @@ def _rates_analytic(q, cp, path, mode, under=None):
       ``g = (-m_u u r - d_v v) / m_v``, ``h = u_dot = -k4 (u - u_d)``; ``D g`` holds r_dot.
     - (12) differentiated (notes A1, A2): ``r_d_dot = psi_los_ddot - D[y_e v_t S] - k2 (D psi_e
       - psi_los_dot) - beta_ddot + c' s_dot^2 + c_c s_ddot``.
+    - A speed schedule ``k_i(u)`` (``cp.schedule``) adds the rates of the gains,
+      ``D k_i = k_i'(u) u_dot`` and ``D^2 k0 = k0''(u) u_dot^2 + k0'(u) u_ddot``, with
+      ``k_i', k_i''`` by :func:`jax.jvp` of the one-variable ``u -> k_i(u)`` and, since
+      (16) makes ``u_dot = -k4(u) (u - u_d)`` whatever ``v, r``,
+      ``u_ddot = -(k4 + k4' (u - u_d)) u_dot``: ``s_ddot += D k1 x_e``; ``D Delta`` and
+      ``D^2 Delta`` hold the k0 terms (``Delta(c_c, k0)``); ``D h = u_ddot``;
+      ``beta_ddot += -(1 - f) D k5 (beta - beta_d)``; ``r_d_dot += -D k2 (psi_e - psi_los)``.
+      Held equal to autodiff of the law by tests/test_schedule.py.
     """
-    vp, g, ref = cp.vehicle, cp.gains, cp.reference
+    vp, ref = cp.vehicle, cp.reference
     sg = _signals(q, cp, path, mode, under)
+    g = sg.gains  # the gains at q.u
     u, v, r = q.u, q.v, q.r
     e, geo, fl = sg.e, sg.geo, sg.flow
     u_dot, v_dot = fl.u, fl.v
     v_t, s_dot, c_c = sg.v_t, sg.s_dot, geo.c_c
     dc_ds, d2c_ds2 = curvature_derivatives(path, q.eta)
 
+    sched = cp.schedule is not None
+    if sched:  # rates of the scheduled gains along the flow
+        unit = jnp.ones_like(u)
+        d1 = lambda u_: jax.jvp(lambda w: gains_at(cp, w), (u_,), (jnp.ones_like(u_),))[1]
+        g1, g2 = jax.jvp(d1, (u,), (unit,))  # dk/du, d2k/du2
+        k_dot = jax.tree.map(lambda a: a * u_dot, g1)
+        u_ddot = -(g.k4 + g1.k4 * (u - ref.u_d)) * u_dot
+        k0_ddot = g2.k0 * u_dot * u_dot + g1.k0 * u_ddot
     v_t_dot = (u * u_dot + v * v_dot) / v_t
     sin_e, cos_e = sg.sin_e, sg.cos_e
     x_e_dot, y_e_dot, psi_e_dot = error_dynamics(e, c_c, s_dot, v_t, r, sg.beta_dot,
                                                  cos_e=cos_e, sin_e=sin_e)
     s_ddot = g.k1 * x_e_dot + v_t_dot * cos_e - v_t * sin_e * psi_e_dot
+    if sched:
+        s_ddot = s_ddot + k_dot.k1 * e.x_e
     c_dot = dc_ds * s_dot
     c_ddot = d2c_ds2 * s_dot * s_dot + dc_ds * s_ddot
     y_e_ddot = (-(c_dot * s_dot + c_c * s_ddot) * e.x_e - c_c * s_dot * x_e_dot
@@ -332,6 +351,15 @@ def _rates_analytic(q, cp, path, mode, under=None):
     D1, D2 = jax.jvp(dDelta_dc, (c_c,), (jnp.ones_like(c_c),))
     Delta_dot = D1 * c_dot
     Delta_ddot = D2 * c_dot * c_dot + D1 * c_ddot
+    if sched:  # Delta(c_c, k0(u)): the k0 and cross terms
+        Dk_fn = lambda c, k: jax.jvp(lambda k_: look_ahead(c, k_, vp.L, cp.abs_eps), (k,),
+                                     (jnp.ones_like(k),))[1]
+        k0 = g.k0 * jnp.ones_like(c_c)
+        Dk, Dkk = jax.jvp(lambda k: Dk_fn(c_c, k), (k0,), (jnp.ones_like(k0),))
+        Dck = jax.jvp(lambda c: Dk_fn(c, k0), (c_c,), (jnp.ones_like(c_c),))[1]
+        Delta_dot = Delta_dot + Dk * k_dot.k0
+        Delta_ddot = (Delta_ddot + 2.0 * Dck * c_dot * k_dot.k0 + Dkk * k_dot.k0 * k_dot.k0
+                      + Dk * k0_ddot)
 
     y_e = e.y_e
     N = y_e * y_e + Delta * Delta
@@ -349,10 +377,12 @@ def _rates_analytic(q, cp, path, mode, under=None):
     beta_dot_ua = (u * gu - v * h) / v_t2
     dv_damp = -vp.Y_v - 2.0 * vp.Y_vv * jnp.abs(v)  # d/dv [d_v(v) v]
     Dg_0 = (-vp.m_u * u_dot * r - dv_damp * v_dot) / vp.m_v  # D g without the r_dot term
-    Dh = -g.k4 * u_dot
+    Dh = u_ddot if sched else -g.k4 * u_dot
     Dbeta_ua_0 = ((u_dot * gu + u * Dg_0 - v_dot * h - v * Dh) / v_t2
                   - 2.0 * beta_dot_ua * (u * u_dot + v * v_dot) / v_t2)
     beta_ddot_0 = -f_dot * (beta_dot_fa - beta_dot_ua) - (1.0 - f) * g.k5 * sg.beta_dot + f * Dbeta_ua_0
+    if sched:
+        beta_ddot_0 = beta_ddot_0 - (1.0 - f) * k_dot.k5 * (sg.beta - ref.beta_d)
     a = f * vp.m_u * u * u / (vp.m_v * v_t2)  # -d(beta_ddot)/d(r_dot) (notes A7)
 
     # D[y_e v_t S(psi_e, psi_los)] (notes A2)
@@ -362,6 +392,8 @@ def _rates_analytic(q, cp, path, mode, under=None):
     r_d = _r_d_law(sg, psi_los_dot, g.k2)
     r_d_dot_0 = (psi_los_ddot - T_dot - g.k2 * (psi_e_dot - psi_los_dot) - beta_ddot_0
                  + c_dot * s_dot + c_c * s_ddot)
+    if sched:
+        r_d_dot_0 = r_d_dot_0 - k_dot.k2 * (e.psi_e - sg.psi_los)
     return sg, _Rates(r_d=r_d, psi_los_dot=psi_los_dot, s_ddot=s_ddot, r_d_dot_0=r_d_dot_0, a=a)
 
 
@@ -381,9 +413,7 @@ def yaw_rates(q: State, cp: ControllerParams, path, mode: str = "transition",
             raise ValueError("sim.derivatives must be 'autodiff' with a current estimate: "
                              "the analytic rates are those of the model without current")
         return _rates_autodiff(q, cp, path, mode, under, current)
-    # a speed schedule's dk/du * u_dot terms come from autodiff of the law (the definition)
-    analytic = derivatives == "analytic" and cp.schedule is None
-    rates = _rates_analytic if analytic else _rates_autodiff
+    rates = _rates_analytic if derivatives == "analytic" else _rates_autodiff
     return rates(q, cp, path, mode, under)
 
 
@@ -399,8 +429,8 @@ def control(q: State, cp: ControllerParams, path, mode: str = "transition",
         derivatives: ``"autodiff"`` obtains the rates of (12) by ``jax.linearize`` of
             the law itself (the definition, and the test oracle); ``"analytic"`` (the
             default) uses the hand-derived chain rule, equal to it to round-off (tested)
-            and far cheaper to compile and to differentiate. With a speed schedule
-            (``cp.schedule``) the rates are always autodiff's: they hold dk/du u_dot.
+            and far cheaper to compile and to differentiate; with a speed schedule
+            (``cp.schedule``) both hold the gains' rates dk/du u_dot.
         under: optional boolean, may be traced: where true the controller runs
             under-actuated (f = 1, tau_v = 0) whatever ``mode`` says -- it has been
             told that the lateral thruster is lost. Equal to ``mode="under"`` there.
