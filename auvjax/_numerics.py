@@ -7,17 +7,17 @@ is not selected, so that its (discarded) derivative cannot be NaN, since
 ``0 * nan = nan`` would otherwise leak through ``jnp.where`` in reverse mode.
 
 The trigonometric functions of the closed loop go through :func:`sincos` and
-:func:`atan2`. On CPU in float32 they are the polynomial versions of
-:mod:`auvjax._trig`, which was measured to pay there (1.8x the batched step per CPU
-second, benchmarks/bench_trig.py); elsewhere (float64, GPU, other dtypes) XLA's library
-functions. In float64 the polynomials did not pay as a default: the polynomial
-``atan2`` alone made the batched step slower (0.87x: XLA fused the step differently and
-recomputed more sin/cos), and with the polynomial ``sincos`` too (1.6x faster) XLA
-contracts its multiply-adds into FMAs differently in differently fused programs, so two
-programs that must agree bit for bit (a traced ``under`` flag against
-``mode="under"``, tests/test_controller.py) differed in the last bit. The environment
-variable ``AUVJAX_TRIG`` (read at import) selects ``library`` (XLA's everywhere) or
-``poly`` (the polynomials in float64 too), for benchmarks.
+:func:`atan2`. On CPU, in float32 and float64, they are the polynomial versions of
+:mod:`auvjax._trig`, measured to pay there: the batched paper step (B = 4096, 2 host
+devices) runs 1.9x faster in float64 with them than with XLA's library functions
+(3.63 against 1.88 M trajectory-steps/s, quiet machine, 2026-12-15;
+``benchmarks/bench_trig.py``, ``benchmarks/run_all.py``), and 1.8x per CPU second in
+float32. Elsewhere (GPU, other dtypes) XLA's library functions. The float64 results
+agree with the library's to round-off (the 150 s paper run to 1e-12 of each signal's
+range, tests/test_trig.py); two differently fused programs may then differ in the last
+bit, since XLA contracts the polynomials' multiply-adds into FMAs per fusion. The
+environment variable ``AUVJAX_TRIG`` (read at import) selects ``library`` (XLA's
+everywhere, for comparison) or ``poly`` (the same as the default ``auto`` today).
 """
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ if TRIG not in ("auto", "library", "poly"):
 def _poly_ok(x) -> bool:
     if TRIG == "library":
         return False
-    return x.dtype == np.float32 or (x.dtype == np.float64 and TRIG == "poly")
+    return x.dtype in (np.float32, np.float64)
 
 
 def _lib_sincos(x):

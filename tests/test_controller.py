@@ -186,7 +186,7 @@ def test_analytic_rates_equal_autodiff(mode, path_name):
 @pytest.mark.parametrize("derivatives", ["analytic", "autodiff"])
 def test_under_flag_is_the_under_mode(paper_run, derivatives):
     """``control(..., under=b)`` (the told-failure hook: one controller evaluation)
-    equals ``mode="under"`` exactly where b is true and the given mode where it is
+    equals ``mode="under"`` (to round-off) where b is true and the given mode where it is
     false, for every output, at states in all three regimes (FA, transition, UA)."""
     q = _states_at(paper_run, SAMPLE_TIMES)
     b = jnp.asarray([i % 2 == 0 for i in range(len(SAMPLE_TIMES))])
@@ -203,4 +203,9 @@ def test_under_flag_is_the_under_mode(paper_run, derivatives):
     assert np.any(f[np.asarray(b)] < 1.0)  # not vacuous: the flag changes something there
     for name in aj.ControlOutput._fields:
         got, u, t = (getattr(o, name) for o in (flagged, under, trans))
-        np.testing.assert_array_equal(got, np.where(np.asarray(b), u, t), err_msg=name)
+        want = np.where(np.asarray(b), u, t)
+        # to round-off: the two programs fuse differently, and XLA contracts the
+        # polynomial sin/cos (auvjax._numerics) into FMAs per fusion
+        np.testing.assert_allclose(got, want, rtol=1e-13,
+                                   atol=1e-13 * max(1.0, float(np.max(np.abs(want)))),
+                                   err_msg=name)

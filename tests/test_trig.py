@@ -70,14 +70,14 @@ def test_atan2_matches_numpy(dtype, atol):
 
 @pytest.mark.parametrize("dtype", [np.float32, np.float64])
 def test_polynomials_are_what_the_cpu_runs(dtype):
-    """On CPU the compiled functions hold no library sin/cos/atan2 in float32, and
-    XLA's in float64 (the default selection: auvjax._numerics)."""
+    """On CPU the compiled functions hold no library sin/cos/atan2, in float32 and in
+    float64 (the default selection: auvjax._numerics)."""
     if jax.default_backend() != "cpu" or aj._numerics.TRIG != "auto":
         pytest.skip("not the default CPU selection")
     text = jax.jit(lambda x: (aj.sincos(x), aj.atan2(x, 1.0 + x))).lower(
         jnp.ones(4, dtype)).compile().as_text()
     for op in (" sine(", " cosine(", " atan2("):
-        assert (op in text) == (dtype == np.float64), op
+        assert op not in text, op
 
 
 def test_derivatives_are_the_closed_forms_and_finite_at_the_origin():
@@ -116,12 +116,12 @@ json.dump(out, open(sys.argv[1], "w"))
 
 
 def test_paper_run_with_polynomials_equals_the_library_run(paper_run, tmp_path):
-    """The whole 150 s paper run (float64) with the polynomial sincos/atan2 (a
-    subprocess with ``AUVJAX_TRIG=poly``) equals the session's run (XLA's library
-    functions in float64, or the polynomials if the session runs with
-    ``AUVJAX_TRIG=poly``: then against ``library``) to 1e-12 of each signal's range."""
+    """The whole 150 s paper run (float64) with XLA's library sin/cos/atan2 (a
+    subprocess with ``AUVJAX_TRIG=library``) equals the session's run (the polynomials,
+    the CPU default; against ``poly`` if the session itself runs with
+    ``AUVJAX_TRIG=library``) to 1e-12 of each signal's range."""
     path = tmp_path / "ref.json"
-    other = "library" if aj._numerics.TRIG == "poly" else "poly"
+    other = "poly" if aj._numerics.TRIG == "library" else "library"
     env = dict(os.environ, AUVJAX_TRIG=other, JAX_PLATFORMS="cpu")
     subprocess.run([sys.executable, "-c", _REFERENCE, str(path), other], env=env, check=True,
                    cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))

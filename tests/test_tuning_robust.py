@@ -170,7 +170,7 @@ def unchecked_gradient():
     return make, gains, make(False)(gains)
 
 
-@pytest.mark.parametrize("scheme", list(aj.CHECKPOINTS) + [True])
+@pytest.mark.parametrize("scheme", list(aj.CHECKPOINTS))
 def test_checkpoint_gradient_equals_unchecked(unchecked_gradient, scheme):
     make, gains, (v0, g0) = unchecked_gradient
     v, g = make(scheme)(gains)
@@ -178,6 +178,15 @@ def test_checkpoint_gradient_equals_unchecked(unchecked_gradient, scheme):
     for a, b in zip(jax.tree.leaves(g), jax.tree.leaves(g0)):
         assert float(a) == pytest.approx(float(b), rel=1e-12, abs=1e-14)
     assert max(abs(float(x)) for x in jax.tree.leaves(g0)) > 0
+
+
+def test_checkpoint_true_is_the_best_scheme():
+    """``checkpoint=True`` is the scheme measured best (``step``), resolved in one place
+    (the gradient of each scheme is tested above)."""
+    from auvjax._options import CHECKPOINT_BEST, checkpoint_scheme
+
+    assert checkpoint_scheme(True) == CHECKPOINT_BEST == "step"
+    assert checkpoint_scheme(False) is None
 
 
 def test_checkpoint_bad_value():
