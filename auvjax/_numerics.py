@@ -17,7 +17,9 @@ agree with the library's to round-off (the 150 s paper run to 1e-12 of each sign
 range, tests/test_trig.py); two differently fused programs may then differ in the last
 bit, since XLA contracts the polynomials' multiply-adds into FMAs per fusion. The
 environment variable ``AUVJAX_TRIG`` (read at import) selects ``library`` (XLA's
-everywhere, for comparison) or ``poly`` (the same as the default ``auto`` today).
+everywhere, for comparison), ``poly32`` (the polynomials in float32 only: XLA compiles
+the float64 programs about 30 % faster without them, which the test suite uses, see
+tests/conftest.py) or ``poly`` (the same as the default ``auto``).
 """
 
 from __future__ import annotations
@@ -34,16 +36,26 @@ from ._trig import poly_atan2, poly_sincos
 __all__ = ["sat", "sinc", "sin_difference_quotient", "wrap_angle", "abs_smooth", "sincos",
            "atan2", "TRIG"]
 
-#: ``"auto"`` (the default, module docstring), ``"library"`` or ``"poly"``.
+#: The choices of ``AUVJAX_TRIG`` (module docstring).
+TRIG_MODES = ("auto", "poly", "poly32", "library")
+#: ``"auto"`` (the default), ``"poly"`` (the same), ``"poly32"`` or ``"library"``.
 TRIG = os.environ.get("AUVJAX_TRIG", "auto")
-if TRIG not in ("auto", "library", "poly"):
-    raise ValueError(f"AUVJAX_TRIG must be auto, library or poly, got {TRIG!r}")
+if TRIG not in TRIG_MODES:
+    raise ValueError(f"AUVJAX_TRIG must be one of {', '.join(TRIG_MODES)}, got {TRIG!r}")
+
+
+def poly_selected(dtype, mode: str = TRIG) -> bool:
+    """Whether ``mode`` (an ``AUVJAX_TRIG`` value) puts the polynomials of
+    :mod:`auvjax._trig` in place of XLA's functions for arrays of ``dtype`` on CPU."""
+    if mode == "library":
+        return False
+    if mode == "poly32":
+        return dtype == np.float32
+    return dtype in (np.float32, np.float64)
 
 
 def _poly_ok(x) -> bool:
-    if TRIG == "library":
-        return False
-    return x.dtype in (np.float32, np.float64)
+    return poly_selected(x.dtype)
 
 
 def _lib_sincos(x):

@@ -68,16 +68,27 @@ def test_atan2_matches_numpy(dtype, atol):
     assert float(aj.atan2(0.0, 0.0)) == 0.0 and float(aj.atan2(0.0, 5.0)) == 0.0
 
 
+def test_selection_by_mode_and_dtype():
+    """``auto`` (the default) and ``poly``: polynomials in float32 and float64;
+    ``poly32``: float32 only; ``library``: never."""
+    sel = aj._numerics.poly_selected
+    f32, f64 = np.dtype(np.float32), np.dtype(np.float64)
+    assert sel(f32, "auto") and sel(f64, "auto") and sel(f32, "poly") and sel(f64, "poly")
+    assert sel(f32, "poly32") and not sel(f64, "poly32")
+    assert not sel(f32, "library") and not sel(f64, "library")
+
+
 @pytest.mark.parametrize("dtype", [np.float32, np.float64])
 def test_polynomials_are_what_the_cpu_runs(dtype):
-    """On CPU the compiled functions hold no library sin/cos/atan2, in float32 and in
-    float64 (the default selection: auvjax._numerics)."""
-    if jax.default_backend() != "cpu" or aj._numerics.TRIG != "auto":
-        pytest.skip("not the default CPU selection")
+    """On CPU the compiled functions hold no library sin/cos/atan2 where the session's
+    ``AUVJAX_TRIG`` selects the polynomials, and XLA's where it does not."""
+    if jax.default_backend() != "cpu":
+        pytest.skip("the polynomials are a CPU choice")
     text = jax.jit(lambda x: (aj.sincos(x), aj.atan2(x, 1.0 + x))).lower(
         jnp.ones(4, dtype)).compile().as_text()
+    poly = aj._numerics.poly_selected(np.dtype(dtype))
     for op in (" sine(", " cosine(", " atan2("):
-        assert op not in text, op
+        assert (op in text) != poly, op
 
 
 def test_derivatives_are_the_closed_forms_and_finite_at_the_origin():
@@ -116,12 +127,12 @@ json.dump(out, open(sys.argv[1], "w"))
 
 
 def test_paper_run_with_polynomials_equals_the_library_run(paper_run, tmp_path):
-    """The whole 150 s paper run (float64) with XLA's library sin/cos/atan2 (a
-    subprocess with ``AUVJAX_TRIG=library``) equals the session's run (the polynomials,
-    the CPU default; against ``poly`` if the session itself runs with
-    ``AUVJAX_TRIG=library``) to 1e-12 of each signal's range."""
+    """The whole 150 s paper run (float64) with the polynomial sincos/atan2 (the CPU
+    default, ``AUVJAX_TRIG=auto``) equals the one with XLA's library functions to 1e-12
+    of each signal's range: one of them is this session's run (XLA's under the suite's
+    ``poly32``, tests/conftest.py), the other a subprocess's."""
     path = tmp_path / "ref.json"
-    other = "poly" if aj._numerics.TRIG == "library" else "library"
+    other = "library" if aj._numerics.poly_selected(np.dtype(np.float64)) else "auto"
     env = dict(os.environ, AUVJAX_TRIG=other, JAX_PLATFORMS="cpu")
     subprocess.run([sys.executable, "-c", _REFERENCE, str(path), other], env=env, check=True,
                    cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
