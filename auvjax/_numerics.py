@@ -29,12 +29,19 @@ import os
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.ad_checkpoint import checkpoint_name
 
 from ._partials import by_partials
 from ._trig import poly_atan2, poly_sincos
 
 __all__ = ["sat", "sinc", "sin_difference_quotient", "wrap_angle", "abs_smooth", "sincos",
-           "atan2", "TRIG"]
+           "atan2", "TRIG", "TRIG_NAME"]
+
+#: The :func:`jax.ad_checkpoint.checkpoint_name` of the values of :func:`sincos` and
+#: :func:`atan2` under differentiation, which the ``"pointwise"`` checkpoint policy
+#: saves (auvjax._simulate): on CPU they are polynomials, not XLA primitives, so a policy
+#: by primitive would not see them.
+TRIG_NAME = "auvjax_trig"
 
 #: The choices of ``AUVJAX_TRIG`` (module docstring).
 TRIG_MODES = ("auto", "poly", "poly32", "library")
@@ -75,7 +82,7 @@ def sincos(x):
 @sincos.defjvp
 def _sincos_jvp(primals, tangents):
     (x,), (t,) = primals, tangents
-    s, c = sincos(x)
+    s, c = checkpoint_name(sincos(x), TRIG_NAME)
     return (s, c), (c * t, -s * t)
 
 
@@ -93,7 +100,7 @@ def atan2(y, x):
 @atan2.defjvp
 def _atan2_jvp(primals, tangents):
     (y, x), (ty, tx) = primals, tangents
-    out = atan2(y, x)
+    out = checkpoint_name(atan2(y, x), TRIG_NAME)
     r2 = x * x + y * y
     r2_safe = jnp.where(r2 > 0, r2, jnp.ones_like(r2))
     return out, jnp.where(r2 > 0, (x * ty - y * tx) / r2_safe, jnp.zeros_like(r2))

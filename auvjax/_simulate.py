@@ -18,6 +18,7 @@ import jax.numpy as jnp
 
 from ._checks import check_scenario
 from ._guidance import FrenetErrors
+from ._numerics import TRIG_NAME
 from ._options import SimOptions, cast, check_options, checkpoint_scheme, run_dtype
 from ._scenario import Scenario
 from ._state import State
@@ -237,15 +238,19 @@ def _step(carry: _Carry, rhs, dt, max_error, z_safe):
 
 #: The primitives whose outputs the ``"pointwise"`` checkpoint policy saves: the
 #: transcendental pointwise operations (each costs 10-100x an add on a CPU), so that
-#: the backward pass recomputes only arithmetic.
+#: the backward pass recomputes only arithmetic; it saves the values named
+#: :data:`auvjax._numerics.TRIG_NAME` too (sin, cos and atan2 of the laws, polynomials
+#: on CPU).
 POINTWISE_SAVED = frozenset({"sin", "cos", "tan", "atan2", "atan", "asin", "acos", "exp",
                              "exp2", "expm1", "log", "log1p", "pow", "sqrt", "rsqrt", "cbrt",
                              "tanh", "logistic", "erf"})
 
 
-def _save_pointwise(prim, *_, **__):
-    """``jax.checkpoint`` policy: save the outputs of :data:`POINTWISE_SAVED`."""
-    return prim.name in POINTWISE_SAVED
+def _save_pointwise(prim, *_, **params):
+    """``jax.checkpoint`` policy: save the outputs of :data:`POINTWISE_SAVED` and the
+    named trigonometric values."""
+    return prim.name in POINTWISE_SAVED or (prim.name == "name"
+                                            and params.get("name") == TRIG_NAME)
 
 
 def _scan_steps(step, c, n, scheme):

@@ -189,3 +189,22 @@ def test_config_precision_reaches_the_batch(tmp_path):
                                         str(tmp_path)])
     assert rc == 0
     assert json.loads((tmp_path / "summary.json").read_text())["precision"] == "float64"
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["montecarlo", "--precision", "float16", "--out", "o"], "--precision: invalid choice"),
+    (["montecarlo", "--n", "abc", "--out", "o"], "--n: invalid int value: 'abc'"),
+    (["simulate", "--bogus"], "unrecognized arguments: --bogus"),
+    (["nope"], "invalid choice: 'nope'"),
+    ([], "required: COMMAND"),
+])
+def test_argparse_mistakes_are_one_line(argv, needle, capsys, compiles):
+    """argparse's own refusals (bad choice, bad type, unknown option, no command) are
+    one line naming the option and value, status 2, without the usage block."""
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("auvjax") and ": error: " in lines[0], lines
+    assert needle in lines[0] and "--help" in lines[0], lines[0]
+    assert not compiles

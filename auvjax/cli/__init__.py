@@ -59,8 +59,18 @@ def apply_cpu_devices(args) -> None:
     set_cpu_devices(k)
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse's parser with its mistakes in one line, like the project's own: a bad
+    option, value or choice prints ``PROG: error: MESSAGE (see PROG --help)`` and exits
+    with status 2 (argparse would print the whole usage block first). The subcommands'
+    parsers are of this class too (``add_subparsers`` uses the parent's class)."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="auvjax",
         description="Differentiable AUV path-following simulator and gain tuner "
         "(Xiang, Lapierre & Jouvencel 2015).",
