@@ -82,7 +82,7 @@ def sincos(x):
 @sincos.defjvp
 def _sincos_jvp(primals, tangents):
     (x,), (t,) = primals, tangents
-    s, c = checkpoint_name(sincos(x), TRIG_NAME)
+    s, c = (checkpoint_name(a, TRIG_NAME) for a in sincos(x))  # per array (jax 0.6.1)
     return (s, c), (c * t, -s * t)
 
 
