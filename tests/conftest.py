@@ -19,8 +19,9 @@ os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "1")
 # Several devices are tested in subprocesses (test_montecarlo, test_tuning).
 os.environ.setdefault("AUVJAX_CPU_DEVICES", "1")
 # float64 with XLA's sin/cos/atan2, float32 with the polynomials (auvjax._numerics): the
-# CPU default uses the polynomials in float64 too, which run the batched step 1.9x
-# faster but take XLA about 30 % longer to compile, and this suite is mostly compiling.
+# CPU default uses the polynomials in float64 too, which run the batched step 2.4x
+# faster but take XLA longer to compile (3.7 against 2.9 CPU-s for the batch,
+# benchmarks/results/run_all/trig.json), and this suite is mostly compiling.
 # The float64 polynomials are tested on their own (tests/test_trig.py: accuracy, and the
 # whole 150 s paper run against XLA's functions to 1e-12). Inherited by subprocesses.
 os.environ.setdefault("AUVJAX_TRIG", "poly32")
