@@ -162,7 +162,7 @@ class _Carry(NamedTuple):
     t: Any
     status: Any
     metrics: Metrics
-    prev: Any  # (V2, tau_v) at the start of the last valid step
+    prev: Any  # (V2, tau_v) at the start of the last valid step (unset before step 1)
 
 
 def _all_finite(tree):
@@ -177,9 +177,10 @@ def _metric_inputs(out: ControllerOutput):
             out.rate)
 
 
-def _init_metrics(obs: _Obs) -> Metrics:
-    zero = jnp.zeros_like(obs.out.V)
-    return Metrics(**{k: zero for k in Metrics._fields})._replace(V2_0=obs.out.V)
+def _init_metrics(v_shape) -> Metrics:
+    """Zero metrics; ``V2_0`` is filled in by the first step (:func:`_step`)."""
+    zero = jnp.zeros(v_shape.shape, v_shape.dtype)
+    return Metrics(**{k: zero for k in Metrics._fields})
 
 
 def _accumulate(m: Metrics, o: _Obs, prev, dt, valid) -> Metrics:
@@ -223,8 +224,15 @@ def _step(carry: _Carry, rhs, dt, max_error, z_safe):
         0,
     ).astype(jnp.int32)
     valid = ok & (reason == 0)
+    # Step 1 starts at z0 (a run stopped at step 1 re-evaluates z0 ever after), so its
+    # ``obs`` is the closed loop at t = 0: V2(0), and no increment of V2 or tau_v yet.
+    # Taken here rather than from an evaluation before the loop, which would put a
+    # third copy of the closed loop in every compiled program.
+    first = carry.k == 0
+    prev = _where(first, (out.V, out.tau_v), carry.prev)
     # the metrics see the state at the step start of valid steps only
-    metrics = _accumulate(carry.metrics, obs, carry.prev, dt, valid)
+    metrics = _accumulate(carry.metrics, obs, prev, dt, valid)
+    metrics = metrics._replace(V2_0=jnp.where(first, out.V, metrics.V2_0))
     new = _Carry(
         z=_where(valid, z_new, carry.z),
         k=jnp.where(valid, carry.k + 1, carry.k),
@@ -279,9 +287,10 @@ def _solve(sc, plant, params, dt, max_error, *, n_steps, save_every, controller,
     z0 = (q0, plant.init(q0), controller.init(q0, params))
     t0 = jnp.zeros_like(dt)
     rhs = partial(closed_loop_rhs, sc=sc, plant=plant, controller=controller, params=params)
-    _, obs0 = rhs(t0, z0)
-    carry = _Carry(z0, jnp.int32(0), t0, jnp.int32(0), _init_metrics(obs0),
-                   (obs0.out.V, obs0.out.tau_v))
+    shapes = jax.eval_shape(lambda: rhs(t0, z0)[1].out)  # shapes only: nothing compiled
+    zeros = lambda a: jnp.zeros(a.shape, a.dtype)  # noqa: E731
+    carry = _Carry(z0, jnp.int32(0), t0, jnp.int32(0), _init_metrics(shapes.V),
+                   (zeros(shapes.V), zeros(shapes.tau_v)))
     step = partial(_step, rhs=rhs, dt=dt, max_error=max_error, z_safe=z0)
     scheme = checkpoint
 

@@ -164,10 +164,21 @@ def _per_run_grads(theta, batch, ctx, weights, *, space, options, controller, mo
         t = _run(th, ini, veh, pl, ctx, weights, space, options, controller)
         return t.J, t
 
-    # forward: one tangent per tuned parameter, memory flat in the horizon;
-    # reverse: one cotangent, the scan's steps rematerialised (SimOptions.checkpoint).
-    d = jax.jacfwd if mode == "forward" else jax.grad
-    return jax.vmap(d(one, has_aux=True), in_axes=(None, 0, 0, 0))(
+    if mode == "forward":
+        # one tangent per tuned parameter, memory flat in the horizon. The Jacobian of
+        # the vector of per-run costs: its rows are the per-run gradients. The batch is
+        # vmapped before the JVP (not a vmap of per-run jacfwd): JAX then batches the
+        # primal program rather than the larger JVP program: 10-15 % less tracing, the
+        # same derivatives (central differences check them in tests/test_tuning.py).
+        def all_runs(th):
+            t = jax.vmap(one, in_axes=(None, 0, 0, 0))(th, batch.initial, batch.vehicle,
+                                                       batch.plant)[1]
+            return t.J, t
+
+        return jax.jacfwd(all_runs, has_aux=True)(theta)
+    # reverse: one cotangent per run, the scan's steps rematerialised
+    # (SimOptions.checkpoint)
+    return jax.vmap(jax.grad(one, has_aux=True), in_axes=(None, 0, 0, 0))(
         theta, batch.initial, batch.vehicle, batch.plant)
 
 
@@ -205,21 +216,14 @@ def _mean_grad(grads, t: RunTerms, weights=None, obj=("mean", 0.1)):
 
 
 @lru_cache(maxsize=32)
-def _programs(space, options, controller, mode, devices: tuple, obj=("mean", 0.1)):
-    """The compiled ``terms``, ``value``, ``value_and_grad`` and ``population`` of one
-    configuration."""
+def _programs(space, options, controller, mode, devices: tuple):
+    """The compiled per-run ``terms``, ``grads`` and ``population`` terms of one
+    configuration. The objective is not part of it (:func:`_reductions`): a mean and a
+    CVaR tune of the same configuration share these programs, the expensive part."""
     static = dict(space=space, options=options, controller=controller)
     terms = _sharded(partial(_per_run_terms, **static), devices)
     grads = _sharded(partial(_per_run_grads, mode=mode, **static), devices)
     pop_terms = _population_sharded(partial(_population_terms, **static), devices)
-
-    def value(theta, batch, ctx, weights):
-        return _summary(terms(theta, batch, ctx, weights), weights, jnp.int32(0), obj)
-
-    def value_and_grad(theta, batch, ctx, weights):
-        gi, t = grads(theta, batch, ctx, weights)
-        g, bad = _mean_grad(gi, t, weights, obj)
-        return _summary(t, weights, bad, obj), g, t
 
     def population(thetas, batch, ctx, weights):
         # P candidates x B runs as one flat batch of P*B runs, split over the devices
@@ -228,10 +232,28 @@ def _programs(space, options, controller, mode, devices: tuple, obj=("mean", 0.1
         rep_t = jax.tree.map(lambda a: jnp.repeat(a, B, axis=0), thetas)
         rep_b = jax.tree.map(lambda a: jnp.tile(a, (P_,) + (1,) * (a.ndim - 1)), batch)
         t = pop_terms(rep_t, rep_b, ctx, weights)
-        t = jax.tree.map(lambda a: a.reshape((P_, B) + a.shape[1:]), t)
+        return jax.tree.map(lambda a: a.reshape((P_, B) + a.shape[1:]), t)
+
+    return jax.jit(terms), jax.jit(grads), jax.jit(population)
+
+
+@lru_cache(maxsize=8)
+def _reductions(obj=("mean", 0.1)):
+    """The compiled batch reductions of the objective ``obj = (objective, cvar_alpha)``:
+    ``value(terms, weights)``, ``value_and_grad(per-run grads, terms, weights)`` and
+    ``population(terms (P, B), weights)``."""
+
+    def value(t, weights):
+        return _summary(t, weights, jnp.int32(0), obj)
+
+    def value_and_grad(gi, t, weights):
+        g, bad = _mean_grad(gi, t, weights, obj)
+        return _summary(t, weights, bad, obj), g, t
+
+    def population(t, weights):
         return jax.vmap(lambda tt: _summary(tt, weights, jnp.int32(0), obj))(t)
 
-    return jax.jit(terms), jax.jit(value), jax.jit(value_and_grad), jax.jit(population)
+    return jax.jit(value), jax.jit(value_and_grad), jax.jit(population)
 
 
 def _population_sharded(fn, devices: tuple):
@@ -281,8 +303,8 @@ class CostModel:
             in ``options.mode``), with its default parameters for the tuned scenario.
 
     The compiled programs are cached by the static ``space``, ``options``,
-    ``controller``, gradient mode and devices (and ``jit`` by batch shape), so two models that differ only in
-    their scenario values or weights share them.
+    ``controller``, gradient mode and devices (and ``jit`` by batch shape), so two
+    models that differ only in their scenario values, weights or objective share them.
     """
 
     def __init__(self, base, space, options: SimOptions, weights: CostWeights,
@@ -316,7 +338,7 @@ class CostModel:
     def _programs(self, batch: Batch, n_runs=None):
         n = jax.tree.leaves(batch.initial)[0].shape[0] if n_runs is None else n_runs
         return _programs(self.space, self.options, self.controller, self.gradient,
-                         tuple(batch_devices(n, self.devices)), self.obj)
+                         tuple(batch_devices(n, self.devices)))
 
     def population_value(self, thetas, batch: Batch) -> CostAux:
         """:class:`CostAux` of each of ``P`` candidates (``thetas``: a dict like θ with
@@ -324,12 +346,13 @@ class CostModel:
         split over the devices (forward only)."""
         P_ = jax.tree.leaves(thetas)[0].shape[0]
         n = jax.tree.leaves(batch.initial)[0].shape[0]
-        return self._programs(batch, P_ * n)[3](_arrays(thetas), batch, self._ctx,
-                                                self._weights)
+        t = self._programs(batch, P_ * n)[2](_arrays(thetas), batch, self._ctx,
+                                             self._weights)
+        return _reductions(self.obj)[2](t, self._weights)
 
     def value(self, theta, batch: Batch) -> CostAux:
         """:class:`CostAux` of θ on ``batch`` (forward only)."""
-        return self._programs(batch)[1](_arrays(theta), batch, self._ctx, self._weights)
+        return _reductions(self.obj)[0](self.run_terms(theta, batch), self._weights)
 
     def value_and_grad(self, theta, batch: Batch):
         """``(CostAux, ∇_θ J)`` with ∇J a dict like θ."""
@@ -337,7 +360,8 @@ class CostModel:
 
     def value_grad_terms(self, theta, batch: Batch):
         """``(CostAux, ∇_θ J, RunTerms)``: the gradient and the per-run terms."""
-        return self._programs(batch)[2](_arrays(theta), batch, self._ctx, self._weights)
+        gi, t = self._programs(batch)[1](_arrays(theta), batch, self._ctx, self._weights)
+        return _reductions(self.obj)[1](gi, t, self._weights)
 
     def run_terms(self, theta, batch: Batch) -> RunTerms:
         """Per-run :class:`RunTerms` (leading axis: run)."""
