@@ -136,19 +136,22 @@ def _axpy(a, x, y):
 def _rk4(f, t, z, dt):
     """One classical RK4 step of ``dz/dt = f(t, z)``; returns ``(z_next, obs(t, z))``.
 
-    Stages 2-4 run in a ``lax.scan`` so that the (large) closed-loop vector field is
-    compiled twice rather than four times: this halved compile time, at equal speed.
+    The four stages run in a ``lax.scan``, so the (large) closed-loop vector field is
+    traced and compiled once rather than four times. Stage 1 is ``f(t + 0 dt, z + 0 k)``,
+    bit for bit ``f(t, z)``; its ``obs`` is kept in the scan's carry.
     """
     a = jnp.asarray([0.0, 0.5, 0.5, 1.0], dtype=jnp.result_type(dt))
     b = jnp.asarray([1.0, 2.0, 2.0, 1.0], dtype=jnp.result_type(dt)) / 6.0
-    k1, obs = f(t, z)
+    zeros = lambda tree: jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), tree)  # noqa: E731
+    k0, obs0 = zeros(jax.eval_shape(lambda: f(t, z)))  # shapes only: nothing compiled
 
     def stage(carry, i):
-        k_prev, acc = carry
-        k, _ = f(t + a[i] * dt, _axpy(a[i] * dt, k_prev, z))
-        return (k, _axpy(b[i], k, acc)), None
+        k_prev, acc, obs_1 = carry
+        k, obs = f(t + a[i] * dt, _axpy(a[i] * dt, k_prev, z))
+        obs_1 = _where(i == 0, obs, obs_1)
+        return (k, _axpy(b[i], k, acc), obs_1), None
 
-    (_, acc), _ = jax.lax.scan(stage, (k1, jax.tree.map(lambda k: b[0] * k, k1)), jnp.arange(1, 4))
+    (_, acc, obs), _ = jax.lax.scan(stage, (k0, k0, obs0), jnp.arange(4))
     return _axpy(dt, acc, z), obs
 
 
