@@ -133,17 +133,22 @@ def _axpy(a, x, y):
     return jax.tree.map(lambda xi, yi: yi + a * xi, x, y)
 
 
-def _rk4(f, t, z, dt):
+def _zeros_like_output(f, t, z):
+    """Zeros shaped like ``f(t, z)``, from its shapes only (traced, not compiled)."""
+    return jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), jax.eval_shape(lambda: f(t, z)))
+
+
+def _rk4(f, t, z, dt, zero=None):
     """One classical RK4 step of ``dz/dt = f(t, z)``; returns ``(z_next, obs(t, z))``.
 
     The four stages run in a ``lax.scan``, so the (large) closed-loop vector field is
     traced and compiled once rather than four times. Stage 1 is ``f(t + 0 dt, z + 0 k)``,
-    bit for bit ``f(t, z)``; its ``obs`` is kept in the scan's carry.
+    bit for bit ``f(t, z)``; its ``obs`` is kept in the scan's carry. ``zero``:
+    :func:`_zeros_like_output` of ``f``, when the caller has it already.
     """
     a = jnp.asarray([0.0, 0.5, 0.5, 1.0], dtype=jnp.result_type(dt))
     b = jnp.asarray([1.0, 2.0, 2.0, 1.0], dtype=jnp.result_type(dt)) / 6.0
-    zeros = lambda tree: jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), tree)  # noqa: E731
-    k0, obs0 = zeros(jax.eval_shape(lambda: f(t, z)))  # shapes only: nothing compiled
+    k0, obs0 = _zeros_like_output(f, t, z) if zero is None else zero
 
     def stage(carry, i):
         k_prev, acc, obs_1 = carry
@@ -180,9 +185,9 @@ def _metric_inputs(out: ControllerOutput):
             out.rate)
 
 
-def _init_metrics(v_shape) -> Metrics:
-    """Zero metrics; ``V2_0`` is filled in by the first step (:func:`_step`)."""
-    zero = jnp.zeros(v_shape.shape, v_shape.dtype)
+def _init_metrics(zero) -> Metrics:
+    """Zero metrics (``zero``: a zero like V); ``V2_0`` is filled in by the first step
+    (:func:`_step`)."""
     return Metrics(**{k: zero for k in Metrics._fields})
 
 
@@ -211,10 +216,10 @@ def _accumulate(m: Metrics, o: _Obs, prev, dt, valid) -> Metrics:
     return _where(valid, new, m)
 
 
-def _step(carry: _Carry, rhs, dt, max_error, z_safe):
+def _step(carry: _Carry, rhs, dt, max_error, z_safe, zero):
     ok = carry.status == 0
     z_in = _where(ok, carry.z, z_safe)  # double where: never step a diverged state
-    z_new, obs = _rk4(rhs, carry.t, z_in, dt)
+    z_new, obs = _rk4(rhs, carry.t, z_in, dt, zero)
     out = obs.out
     reason = jnp.select(
         [
@@ -290,11 +295,11 @@ def _solve(sc, plant, params, dt, max_error, *, n_steps, save_every, controller,
     z0 = (q0, plant.init(q0), controller.init(q0, params))
     t0 = jnp.zeros_like(dt)
     rhs = partial(closed_loop_rhs, sc=sc, plant=plant, controller=controller, params=params)
-    shapes = jax.eval_shape(lambda: rhs(t0, z0)[1].out)  # shapes only: nothing compiled
-    zeros = lambda a: jnp.zeros(a.shape, a.dtype)  # noqa: E731
-    carry = _Carry(z0, jnp.int32(0), t0, jnp.int32(0), _init_metrics(shapes.V),
-                   (zeros(shapes.V), zeros(shapes.tau_v)))
-    step = partial(_step, rhs=rhs, dt=dt, max_error=max_error, z_safe=z0)
+    zero = _zeros_like_output(rhs, t0, z0)  # (dz, obs) of the closed loop, all zeros
+    out0 = zero[1].out
+    carry = _Carry(z0, jnp.int32(0), t0, jnp.int32(0), _init_metrics(out0.V),
+                   (out0.V, out0.tau_v))
+    step = partial(_step, rhs=rhs, dt=dt, max_error=max_error, z_safe=z0, zero=zero)
     scheme = checkpoint
 
     def run(c, n):

@@ -10,8 +10,9 @@ cache on, in the user's cache directory:
   ``no``, ``false`` or ``none`` turn the cache off;
 - else ``$XDG_CACHE_HOME/auvjax/jax``, ``$XDG_CACHE_HOME`` defaulting to ``~/.cache``.
 
-Programs that compile in under ``$AUVJAX_CACHE_MIN_COMPILE_S`` seconds (default 0.2)
-are not stored. The Python API leaves JAX's settings alone: a library does not write to
+Programs that compile in under ``$AUVJAX_CACHE_MIN_COMPILE_S`` seconds (default 0:
+every program, the small ones of the figures included, which a second run then loads
+instead of compiling) are not stored. The Python API leaves JAX's settings alone: a library does not write to
 the user's disk unasked.
 """
 
@@ -61,7 +62,7 @@ def enable_compile_cache(env: Optional[Mapping[str, str]] = None) -> Optional[st
         os.makedirs(path, exist_ok=True)
     except OSError:
         return None
-    min_s = env.get("AUVJAX_CACHE_MIN_COMPILE_S", "0.2")
+    min_s = env.get("AUVJAX_CACHE_MIN_COMPILE_S", "0")
     try:
         min_s = max(0.0, float(min_s))
     except ValueError:
