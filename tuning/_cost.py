@@ -112,19 +112,26 @@ def _all_finite(tree):
     return jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(tree)]))
 
 
-def _summary(t: RunTerms, w: CostWeights, bad_grad, obj=("mean", 0.1)) -> CostAux:
-    """Batch summary; ``obj = (objective, cvar_alpha)`` (:mod:`tuning._objective`)."""
+def objective_args(kind: str, alpha: float):
+    """The objective ``(kind, alpha)`` as the arguments of the compiled programs:
+    ``(is_cvar, alpha)`` arrays, so that a change of objective is not a recompilation."""
+    return np.asarray(kind == "cvar"), np.asarray(alpha, dtype=np.float64)
+
+
+def _summary(t: RunTerms, w: CostWeights, bad_grad, obj) -> CostAux:
+    """Batch summary; ``obj``: :func:`objective_args` (:mod:`tuning._objective`)."""
+    is_cvar, alpha = obj
     ok = t.ok.astype(t.J.dtype)
     n = t.J.shape[0]
     n_ok = jnp.sum(ok)
     mean_ok = lambda x: jnp.sum(jnp.where(t.ok, x, 0.0)) / jnp.maximum(n_ok, 1.0)
     J = jnp.sum(jnp.where(t.ok, t.J, w.penalty)) / n
     Jpen = jnp.where(t.ok, t.J, w.penalty)
-    cv = objective(Jpen, "cvar", obj[1]) - jnp.mean(Jpen)
+    cv = objective(Jpen, "cvar", alpha) - jnp.mean(Jpen)
     return CostAux(J=J, tracking=mean_ok(t.tracking), effort=mean_ok(t.effort),
                    ise_x_e=mean_ok(t.ise_x_e), ise_y_e=mean_ok(t.ise_y_e),
                    ise_psi_e=mean_ok(t.ise_psi_e), diverged=1.0 - n_ok / n, bad_grad=bad_grad,
-                   cvar=cv, objective=J if obj[0] == "mean" else J + cv)
+                   cvar=cv, objective=jnp.where(is_cvar, J + cv, J))
 
 
 def _run(theta, ini, veh, pl, ctx, weights, space, options, controller) -> RunTerms:
@@ -194,66 +201,59 @@ def _sharded(fn, devices: tuple):
     return shard_runs(fn, devices, (P(), P("batch"), P(), P()))[0]
 
 
-def _mean_grad(grads, t: RunTerms, weights=None, obj=("mean", 0.1)):
+def _mean_grad(grads, t: RunTerms, weights, obj):
     """Gradient of the objective over the converged runs with a finite gradient (module
     docstring), and the number of converged runs whose gradient was not finite.
 
     ``mean``: the batch mean; ``cvar``: ``Σ_i w_i ∇J_i`` with ``w_i = ∂(mean + CVaR)/∂J_i``
-    at the penalised costs (:func:`tuning._objective.run_weights`)."""
+    at the penalised costs (:func:`tuning._objective.run_weights`). Both are formed (a
+    few sums over the batch) and ``obj`` (:func:`objective_args`) selects one."""
+    is_cvar, alpha = obj
     fin = jax.vmap(_all_finite)(grads)
     use = t.ok & fin
     n = t.J.shape[0]
     bad = jnp.sum(t.ok & ~fin).astype(jnp.int32)
-    if obj[0] == "mean":
-        mask = lambda gi: use.reshape(use.shape + (1,) * (gi.ndim - 1))  # vector θ entries
-        g = jax.tree.map(lambda gi: jnp.sum(jnp.where(mask(gi), gi, 0.0), axis=0) / n, grads)
-        return g, bad
-    w = run_weights(jnp.where(t.ok, t.J, weights.penalty), *obj)
+    mask = lambda gi: use.reshape(use.shape + (1,) * (gi.ndim - 1))  # vector θ entries
+    g_mean = jax.tree.map(lambda gi: jnp.sum(jnp.where(mask(gi), gi, 0.0), axis=0) / n, grads)
+    w = run_weights(jnp.where(t.ok, t.J, weights.penalty), "cvar", alpha)
     bw = lambda gi: w.reshape((n,) + (1,) * (gi.ndim - 1))  # noqa: E731
-    g = jax.tree.map(lambda gi: jnp.sum(jnp.where(use.reshape(bw(gi).shape), bw(gi) * gi,
-                                                  0.0), axis=0), grads)
-    return g, bad
+    g_cvar = jax.tree.map(lambda gi: jnp.sum(jnp.where(mask(gi), bw(gi) * gi, 0.0), axis=0),
+                          grads)
+    return jax.tree.map(lambda a, b: jnp.where(is_cvar, b, a), g_mean, g_cvar), bad
 
 
 @lru_cache(maxsize=32)
 def _programs(space, options, controller, mode, devices: tuple):
-    """The compiled per-run ``terms``, ``grads`` and ``population`` terms of one
-    configuration. The objective is not part of it (:func:`_reductions`): a mean and a
-    CVaR tune of the same configuration share these programs, the expensive part."""
+    """The compiled ``terms``, ``value``, ``value_and_grad`` and ``population`` of one
+    configuration. The objective is an argument (``obj``, :meth:`CostModel._obj`), not
+    part of the configuration: a mean and a CVaR tune share these programs. (Each
+    program does its own batch reduction: with several devices, a separate reduction
+    program would meet the sharded per-run results in a collective of its own, which
+    XLA's CPU runtime was seen to deadlock on, one device never joining the all-gather.)"""
     static = dict(space=space, options=options, controller=controller)
     terms = _sharded(partial(_per_run_terms, **static), devices)
     grads = _sharded(partial(_per_run_grads, mode=mode, **static), devices)
     pop_terms = _population_sharded(partial(_population_terms, **static), devices)
 
-    def population(thetas, batch, ctx, weights):
+    def value(theta, batch, ctx, weights, obj):
+        return _summary(terms(theta, batch, ctx, weights), weights, jnp.int32(0), obj)
+
+    def value_and_grad(theta, batch, ctx, weights, obj):
+        gi, t = grads(theta, batch, ctx, weights)
+        g, bad = _mean_grad(gi, t, weights, obj)
+        return _summary(t, weights, bad, obj), g, t
+
+    def population(thetas, batch, ctx, weights, obj):
         # P candidates x B runs as one flat batch of P*B runs, split over the devices
         P_ = jax.tree.leaves(thetas)[0].shape[0]
         B = jax.tree.leaves(batch.initial)[0].shape[0]
         rep_t = jax.tree.map(lambda a: jnp.repeat(a, B, axis=0), thetas)
         rep_b = jax.tree.map(lambda a: jnp.tile(a, (P_,) + (1,) * (a.ndim - 1)), batch)
         t = pop_terms(rep_t, rep_b, ctx, weights)
-        return jax.tree.map(lambda a: a.reshape((P_, B) + a.shape[1:]), t)
-
-    return jax.jit(terms), jax.jit(grads), jax.jit(population)
-
-
-@lru_cache(maxsize=8)
-def _reductions(obj=("mean", 0.1)):
-    """The compiled batch reductions of the objective ``obj = (objective, cvar_alpha)``:
-    ``value(terms, weights)``, ``value_and_grad(per-run grads, terms, weights)`` and
-    ``population(terms (P, B), weights)``."""
-
-    def value(t, weights):
-        return _summary(t, weights, jnp.int32(0), obj)
-
-    def value_and_grad(gi, t, weights):
-        g, bad = _mean_grad(gi, t, weights, obj)
-        return _summary(t, weights, bad, obj), g, t
-
-    def population(t, weights):
+        t = jax.tree.map(lambda a: a.reshape((P_, B) + a.shape[1:]), t)
         return jax.vmap(lambda tt: _summary(tt, weights, jnp.int32(0), obj))(t)
 
-    return jax.jit(value), jax.jit(value_and_grad), jax.jit(population)
+    return jax.jit(terms), jax.jit(value), jax.jit(value_and_grad), jax.jit(population)
 
 
 def _population_sharded(fn, devices: tuple):
@@ -314,6 +314,7 @@ class CostModel:
 
         check_objective(objective, cvar_alpha)
         self.obj = (objective, float(cvar_alpha))
+        self._obj = objective_args(*self.obj)
         if gradient not in GRADIENTS:
             raise ValueError(f"tuning.gradient must be one of {', '.join(GRADIENTS)}; "
                              f"got {gradient!r}")
@@ -346,13 +347,13 @@ class CostModel:
         split over the devices (forward only)."""
         P_ = jax.tree.leaves(thetas)[0].shape[0]
         n = jax.tree.leaves(batch.initial)[0].shape[0]
-        t = self._programs(batch, P_ * n)[2](_arrays(thetas), batch, self._ctx,
-                                             self._weights)
-        return _reductions(self.obj)[2](t, self._weights)
+        return self._programs(batch, P_ * n)[3](_arrays(thetas), batch, self._ctx,
+                                                self._weights, self._obj)
 
     def value(self, theta, batch: Batch) -> CostAux:
         """:class:`CostAux` of θ on ``batch`` (forward only)."""
-        return _reductions(self.obj)[0](self.run_terms(theta, batch), self._weights)
+        return self._programs(batch)[1](_arrays(theta), batch, self._ctx, self._weights,
+                                        self._obj)
 
     def value_and_grad(self, theta, batch: Batch):
         """``(CostAux, ∇_θ J)`` with ∇J a dict like θ."""
@@ -360,8 +361,8 @@ class CostModel:
 
     def value_grad_terms(self, theta, batch: Batch):
         """``(CostAux, ∇_θ J, RunTerms)``: the gradient and the per-run terms."""
-        gi, t = self._programs(batch)[1](_arrays(theta), batch, self._ctx, self._weights)
-        return _reductions(self.obj)[1](gi, t, self._weights)
+        return self._programs(batch)[2](_arrays(theta), batch, self._ctx, self._weights,
+                                        self._obj)
 
     def run_terms(self, theta, batch: Batch) -> RunTerms:
         """Per-run :class:`RunTerms` (leading axis: run)."""
@@ -374,7 +375,7 @@ class CostModel:
         the horizon with final ``|x_e|, |y_e| < converge_tol`` [m]) and counts by status.
         """
         t = jax.tree.map(np.asarray, fetch_batch(self.run_terms(theta, batch)))
-        aux = _summary(jax.tree.map(jnp.asarray, t), self.weights, jnp.int32(0), self.obj)
+        aux = _summary(jax.tree.map(jnp.asarray, t), self.weights, jnp.int32(0), self._obj)
         out = {k: float(v) for k, v in aux._asdict().items() if k != "bad_grad"}
         out["cvar_alpha"] = self.obj[1]
         conv = t.ok & (np.abs(t.final_x_e) < converge_tol) & (np.abs(t.final_y_e) < converge_tol)

@@ -45,13 +45,20 @@ def check_objective(kind: str, alpha: float) -> None:
         raise ValueError(f"tuning.cvar_alpha must be in (0, 1], got {alpha!r}")
 
 
-def cvar(J, alpha: float):
+def cvar(J, alpha):
     """``CVaR_α`` of the vector ``J`` (last axis; module docstring), Rockafellar-Uryasev
-    form at its minimiser ``t*``; ``alpha`` is a static float in (0, 1]."""
+    form at its minimiser ``t*``; ``alpha`` in (0, 1], a float or a scalar array (traced:
+    the tuner's programs take it as an argument)."""
     n = J.shape[-1]
-    k = alpha * n
-    m = max(1, min(n, math.ceil(k - 1e-9 * n)))
-    t = jnp.sort(J, axis=-1)[..., n - m]  # the m-th largest: differentiable selection
+    if isinstance(alpha, (int, float)):
+        k = alpha * n
+        m = max(1, min(n, math.ceil(k - 1e-9 * n)))
+        t = jnp.sort(J, axis=-1)[..., n - m]  # the m-th largest: differentiable selection
+    else:  # the same, with the index m computed in the program
+        k = jnp.asarray(alpha) * n
+        m = jnp.clip(jnp.ceil(k - 1e-9 * n), 1, n).astype(jnp.int32)
+        t = jnp.take(jnp.sort(J, axis=-1), n - m, axis=-1)
+        k = k.astype(J.dtype)
     return t + jnp.sum(jnp.maximum(J - t[..., None], 0.0), axis=-1) / k
 
 
