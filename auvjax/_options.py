@@ -37,7 +37,9 @@ PRECISIONS = ("float32", "float64")
 #:   recomputes one segment at a time with ``"step"`` inside it. Memory: ``√T``
 #:   carries plus one segment's carries.
 #:
-#: ``checkpoint=True`` selects :data:`CHECKPOINT_BEST`, the fastest measured.
+#: ``checkpoint=True`` selects :data:`CHECKPOINT_BEST`: ``"step"``, one carry per step
+#: (``"pointwise"`` was 11 % faster at batch 64 x 20 s but keeps more per step; see
+#: docs/tuning.md).
 CHECKPOINTS = ("step", "pointwise", "nested")
 CHECKPOINT_BEST = "step"
 

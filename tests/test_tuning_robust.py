@@ -181,8 +181,8 @@ def test_checkpoint_gradient_equals_unchecked(unchecked_gradient, scheme):
 
 
 def test_checkpoint_true_is_the_best_scheme():
-    """``checkpoint=True`` is the scheme measured best (``step``), resolved in one place
-    (the gradient of each scheme is tested above)."""
+    """``checkpoint=True`` is the chosen scheme (``step``, docs/tuning.md), resolved in
+    one place (the gradient of each scheme is tested above)."""
     from auvjax._options import CHECKPOINT_BEST, checkpoint_scheme
 
     assert checkpoint_scheme(True) == CHECKPOINT_BEST == "step"
