@@ -224,36 +224,45 @@ def _mean_grad(grads, t: RunTerms, weights, obj):
 
 @lru_cache(maxsize=32)
 def _programs(space, options, controller, mode, devices: tuple):
-    """The compiled ``terms``, ``value``, ``value_and_grad`` and ``population`` of one
-    configuration. The objective is an argument (``obj``, :meth:`CostModel._obj`), not
-    part of the configuration: a mean and a CVaR tune share these programs. (Each
-    program does its own batch reduction: with several devices, a separate reduction
-    program would meet the sharded per-run results in a collective of its own, which
-    XLA's CPU runtime was seen to deadlock on, one device never joining the all-gather.)"""
+    """The compiled per-run ``terms``, ``grads`` and ``population`` terms of one
+    configuration, split over ``devices``: each device runs its runs and nothing else,
+    no collective (as in :func:`auvjax.run_batch`). The batch reductions run after, on
+    the fetched per-run results (:func:`_reductions`). (A reduction over the sharded
+    results inside these programs needs an all-gather at the end of each; with 2 CPU
+    devices XLA's runtime was seen to abort the default tune there, one device's
+    thread never joining the rendezvous within its 40 s.)"""
     static = dict(space=space, options=options, controller=controller)
     terms = _sharded(partial(_per_run_terms, **static), devices)
     grads = _sharded(partial(_per_run_grads, mode=mode, **static), devices)
     pop_terms = _population_sharded(partial(_population_terms, **static), devices)
 
-    def value(theta, batch, ctx, weights, obj):
-        return _summary(terms(theta, batch, ctx, weights), weights, jnp.int32(0), obj)
-
-    def value_and_grad(theta, batch, ctx, weights, obj):
-        gi, t = grads(theta, batch, ctx, weights)
-        g, bad = _mean_grad(gi, t, weights, obj)
-        return _summary(t, weights, bad, obj), g, t
-
-    def population(thetas, batch, ctx, weights, obj):
+    def population(thetas, batch, ctx, weights):
         # P candidates x B runs as one flat batch of P*B runs, split over the devices
         P_ = jax.tree.leaves(thetas)[0].shape[0]
         B = jax.tree.leaves(batch.initial)[0].shape[0]
         rep_t = jax.tree.map(lambda a: jnp.repeat(a, B, axis=0), thetas)
         rep_b = jax.tree.map(lambda a: jnp.tile(a, (P_,) + (1,) * (a.ndim - 1)), batch)
-        t = pop_terms(rep_t, rep_b, ctx, weights)
-        t = jax.tree.map(lambda a: a.reshape((P_, B) + a.shape[1:]), t)
-        return jax.vmap(lambda tt: _summary(tt, weights, jnp.int32(0), obj))(t)
+        return pop_terms(rep_t, rep_b, ctx, weights)
 
-    return jax.jit(terms), jax.jit(value), jax.jit(value_and_grad), jax.jit(population)
+    return jax.jit(terms), jax.jit(grads), jax.jit(population)
+
+
+def _value(t, weights, obj):
+    return _summary(t, weights, jnp.int32(0), obj)
+
+
+def _value_and_grad(gi, t, weights, obj):
+    g, bad = _mean_grad(gi, t, weights, obj)
+    return _summary(t, weights, bad, obj), g, t
+
+
+def _population_value(t, weights, obj):
+    return jax.vmap(lambda tt: _summary(tt, weights, jnp.int32(0), obj))(t)
+
+
+#: The batch reductions of the objective (:func:`objective_args` ``obj``, an argument:
+#: a mean and a CVaR tune share every compiled program), on host arrays.
+_REDUCE = (jax.jit(_value), jax.jit(_value_and_grad), jax.jit(_population_value))
 
 
 def _population_sharded(fn, devices: tuple):
@@ -347,13 +356,14 @@ class CostModel:
         split over the devices (forward only)."""
         P_ = jax.tree.leaves(thetas)[0].shape[0]
         n = jax.tree.leaves(batch.initial)[0].shape[0]
-        return self._programs(batch, P_ * n)[3](_arrays(thetas), batch, self._ctx,
-                                                self._weights, self._obj)
+        t = fetch_batch(self._programs(batch, P_ * n)[2](_arrays(thetas), batch, self._ctx,
+                                                         self._weights))
+        t = jax.tree.map(lambda a: a.reshape((P_, n) + a.shape[1:]), t)
+        return _REDUCE[2](t, self._weights, self._obj)
 
     def value(self, theta, batch: Batch) -> CostAux:
         """:class:`CostAux` of θ on ``batch`` (forward only)."""
-        return self._programs(batch)[1](_arrays(theta), batch, self._ctx, self._weights,
-                                        self._obj)
+        return _REDUCE[0](fetch_batch(self.run_terms(theta, batch)), self._weights, self._obj)
 
     def value_and_grad(self, theta, batch: Batch):
         """``(CostAux, ∇_θ J)`` with ∇J a dict like θ."""
@@ -361,11 +371,12 @@ class CostModel:
 
     def value_grad_terms(self, theta, batch: Batch):
         """``(CostAux, ∇_θ J, RunTerms)``: the gradient and the per-run terms."""
-        return self._programs(batch)[2](_arrays(theta), batch, self._ctx, self._weights,
-                                        self._obj)
+        gi, t = fetch_batch(self._programs(batch)[1](_arrays(theta), batch, self._ctx,
+                                                     self._weights))
+        return _REDUCE[1](gi, t, self._weights, self._obj)
 
     def run_terms(self, theta, batch: Batch) -> RunTerms:
-        """Per-run :class:`RunTerms` (leading axis: run)."""
+        """Per-run :class:`RunTerms` (leading axis: run), on the devices."""
         return self._programs(batch)[0](_arrays(theta), batch, self._ctx, self._weights)
 
     def evaluate(self, theta, batch: Batch, converge_tol: float = 0.1) -> dict:
