@@ -45,8 +45,13 @@ _TWO_DEVICES = """
     sc = t.load_config(overrides=t.TUNING_SET).scenario
     m = t.CostModel(sc, t.ParamSpace(t.DEFAULT_TUNE), t.OPTS, t.CostWeights())
     batch = t.sample_batch(jax.random.key(1), t.B, sc, t.MC)
-    aux, g = m.value_and_grad(m.space.to_theta(sc), batch)
-    np.savez(OUT, J=aux.J, **{k: v for k, v in g.items()})
+    theta = m.space.to_theta(sc)
+    aux, g = m.value_and_grad(theta, batch)
+    # the sharded gradient program: no collective (the reductions run after it)
+    hlo = m._programs(batch)[1].lower(theta, batch, m._ctx, m._weights).compile().as_text()
+    n_coll = sum(hlo.count(op) for op in ("all-gather", "all-reduce", "all-to-all",
+                                          "collective-permute", "reduce-scatter"))
+    np.savez(OUT, J=aux.J, n_collectives=n_coll, **{k: v for k, v in g.items()})
 """
 
 
@@ -91,8 +96,11 @@ SETTINGS = [
 
 
 def test_two_devices_give_the_one_device_gradient(model, sc, batch, two_device_proc):
-    """Splitting the batch over 2 devices changes nothing but the summation order."""
+    """Splitting the batch over 2 devices changes nothing but the summation order, and
+    the devices never wait for each other: the compiled gradient program has no
+    collective (one in it aborted 2-device tunes, tuning/_cost.py)."""
     two = two_device_proc.results()
+    assert int(two.pop("n_collectives")) == 0
     aux, g = model.value_and_grad(model.space.to_theta(sc), batch)
     np.testing.assert_allclose(two["J"], aux.J, rtol=1e-12)
     for k, v in g.items():
