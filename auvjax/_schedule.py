@@ -117,12 +117,10 @@ def scheduled_gains(gains, schedule: GainSchedule | None, u):
     ``gains`` itself when ``schedule`` is None."""
     if schedule is None:
         return gains
-    # all the scheduled gains in one interpolant (K, m): a sixth of the program of one
-    # pchip per gain, the same numbers
-    names = list(schedule.log_ratio)
-    z = pchip(schedule.speeds, jnp.stack([jnp.asarray(schedule.log_ratio[n]) for n in names],
-                                         axis=-1), u)
-    new = {n: getattr(gains, n) * jnp.exp(z[..., j]) for j, n in enumerate(names)}
+    # One pchip per gain. Stacking them into one (K, m) interpolant traces faster, but a
+    # batch of per-run schedules (a CMA-ES population) then ran about twice as slowly.
+    new = {n: getattr(gains, n) * jnp.exp(pchip(schedule.speeds, z, u))
+           for n, z in schedule.log_ratio.items()}
     return gains._replace(**new)
 
 
