@@ -74,8 +74,7 @@ def pchip(xk, yk, x):
 
     Args:
         xk: knots, shape (K,), strictly increasing, K >= 2.
-        yk: values at the knots, shape (K,), or (K, m) for m interpolants on the same
-            knots at once (then the result has a trailing axis of m).
+        yk: values at the knots, shape (K,).
         x: points (any shape; broadcast), clamped to ``[xk[0], xk[-1]]``.
 
     A constant ``yk`` gives exactly ``yk[0]`` (the Hermite form
@@ -90,10 +89,6 @@ def pchip(xk, yk, x):
     hot = (i[..., None] == jnp.arange(xk.shape[0] - 1)).astype(xc.dtype)
     pick = lambda a: jnp.sum(hot * a, axis=-1)  # noqa: E731
     x0, h = pick(xk[:-1]), pick(jnp.diff(xk))
-    if yk.ndim == 2:  # m interpolants: the interval axis is the second to last
-        hot_m = hot[..., None]
-        pick = lambda a: jnp.sum(hot_m * a, axis=-2)  # noqa: E731
-        xc, x0, h = xc[..., None], x0[..., None], h[..., None]
     y0, y1, m0, m1 = pick(yk[:-1]), pick(yk[1:]), pick(d[:-1]), pick(d[1:])
     t = (xc - x0) / h
     s = 1.0 - t
@@ -117,8 +112,8 @@ def scheduled_gains(gains, schedule: GainSchedule | None, u):
     ``gains`` itself when ``schedule`` is None."""
     if schedule is None:
         return gains
-    # One pchip per gain. Stacking them into one (K, m) interpolant traces faster, but a
-    # batch of per-run schedules (a CMA-ES population) then ran about twice as slowly.
+    # One pchip per gain: one stacked (K, 6) interpolant traced faster, but ran a batch
+    # of per-run schedules (a CMA-ES population) about twice as slowly (tried, removed).
     new = {n: getattr(gains, n) * jnp.exp(pchip(schedule.speeds, z, u))
            for n, z in schedule.log_ratio.items()}
     return gains._replace(**new)

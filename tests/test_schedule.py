@@ -56,23 +56,6 @@ def test_pchip_interpolates_is_c1_and_clamped():
                                   yk[jnp.asarray([0, -1])])
 
 
-def test_pchip_of_stacked_values_is_each_column():
-    """``yk`` of shape (K, m): m interpolants at once (the schedule of several gains)
-    equal to m separate calls, and scheduled_gains equal to the per-gain formula."""
-    Y = jnp.asarray(RNG.normal(size=(K, 3)))
-    x = jnp.linspace(-0.5, 3.0, 41)
-    got = aj.pchip(SPEEDS, Y, x)
-    assert got.shape == (41, 3)
-    for j in range(3):
-        np.testing.assert_allclose(got[:, j], aj.pchip(SPEEDS, Y[:, j], x), rtol=1e-15,
-                                   atol=1e-15)
-    g = aj.scheduled_gains(SC.gains, SCHEDULE, 0.7)
-    for n, z in SCHEDULE.log_ratio.items():
-        np.testing.assert_allclose(getattr(g, n),
-                                   getattr(SC.gains, n) * jnp.exp(aj.pchip(SPEEDS, z, 0.7)),
-                                   rtol=1e-15)
-
-
 def test_pchip_is_monotone_and_does_not_overshoot():
     yk = jnp.cumsum(jnp.asarray(RNG.uniform(0.0, 1.0, K)))  # increasing data
     x = jnp.linspace(0.0, 2.6, 4001)

@@ -227,7 +227,7 @@ def _programs(space, options, controller, mode, devices: tuple):
     """The compiled per-run ``terms``, ``grads`` and ``population`` terms of one
     configuration, split over ``devices``: each device runs its runs and nothing else,
     no collective (as in :func:`auvjax.run_batch`). The batch reductions run after, on
-    the fetched per-run results (:func:`_reductions`). (A reduction over the sharded
+    the fetched per-run results (:data:`_REDUCE`). (A reduction over the sharded
     results inside these programs needs an all-gather at the end of each; with 2 CPU
     devices XLA's runtime was seen to abort the default tune there, one device's
     thread never joining the rendezvous within its 40 s.)"""
@@ -386,7 +386,7 @@ class CostModel:
         the horizon with final ``|x_e|, |y_e| < converge_tol`` [m]) and counts by status.
         """
         t = jax.tree.map(np.asarray, fetch_batch(self.run_terms(theta, batch)))
-        aux = _summary(jax.tree.map(jnp.asarray, t), self.weights, jnp.int32(0), self._obj)
+        aux = _REDUCE[0](t, self._weights, self._obj)  # the summary of value()
         out = {k: float(v) for k, v in aux._asdict().items() if k != "bad_grad"}
         out["cvar_alpha"] = self.obj[1]
         conv = t.ok & (np.abs(t.final_x_e) < converge_tol) & (np.abs(t.final_y_e) < converge_tol)

@@ -25,8 +25,6 @@ typical run still counts (CVaR alone can give up the mean entirely).
 
 from __future__ import annotations
 
-import math
-
 import jax
 import jax.numpy as jnp
 
@@ -47,19 +45,13 @@ def check_objective(kind: str, alpha: float) -> None:
 
 def cvar(J, alpha):
     """``CVaR_α`` of the vector ``J`` (last axis; module docstring), Rockafellar-Uryasev
-    form at its minimiser ``t*``; ``alpha`` in (0, 1], a float or a scalar array (traced:
-    the tuner's programs take it as an argument)."""
+    form at its minimiser ``t*``; ``alpha`` in (0, 1], a float or a scalar array (the
+    tuner's programs take it as an argument, so the index ``m`` is computed in them)."""
     n = J.shape[-1]
-    if isinstance(alpha, (int, float)):
-        k = alpha * n
-        m = max(1, min(n, math.ceil(k - 1e-9 * n)))
-        t = jnp.sort(J, axis=-1)[..., n - m]  # the m-th largest: differentiable selection
-    else:  # the same, with the index m computed in the program
-        k = jnp.asarray(alpha) * n
-        m = jnp.clip(jnp.ceil(k - 1e-9 * n), 1, n).astype(jnp.int32)
-        t = jnp.take(jnp.sort(J, axis=-1), n - m, axis=-1)
-        k = k.astype(J.dtype)
-    return t + jnp.sum(jnp.maximum(J - t[..., None], 0.0), axis=-1) / k
+    k = jnp.asarray(alpha) * n
+    m = jnp.clip(jnp.ceil(k - 1e-9 * n), 1, n).astype(jnp.int32)
+    t = jnp.take(jnp.sort(J, axis=-1), n - m, axis=-1)  # the m-th largest: differentiable
+    return t + jnp.sum(jnp.maximum(J - t[..., None], 0.0), axis=-1) / k.astype(J.dtype)
 
 
 def objective(J, kind: str, alpha: float):

@@ -10,10 +10,10 @@ cache on, in the user's cache directory:
   ``no``, ``false`` or ``none`` turn the cache off;
 - else ``$XDG_CACHE_HOME/auvjax/jax``, ``$XDG_CACHE_HOME`` defaulting to ``~/.cache``.
 
-Programs that compile in under ``$AUVJAX_CACHE_MIN_COMPILE_S`` seconds (default 0:
-every program, the small ones of the figures included, which a second run then loads
-instead of compiling) are not stored. The Python API leaves JAX's settings alone: a library does not write to
-the user's disk unasked.
+Programs that compile in under ``$AUVJAX_CACHE_MIN_COMPILE_S`` seconds are not stored;
+the default 0 stores every program, the figures' small ones too, so that a second run
+loads rather than compiles them. The Python API leaves JAX's settings alone: a library
+does not write to the user's disk unasked.
 """
 
 from __future__ import annotations

@@ -128,7 +128,9 @@ def surge_gains(p: ILOSPIDParams):
     at ``u_d``: ``m_u s^2 + (d_ul + K_pu) s + K_iu = m_u (s^2 + 2 zeta_u omega_u s +
     omega_u^2)``, ``d_ul = -X_u - 2 X_uu u_d``."""
     vp = p.vehicle
-    d_ul = -vp.X_u - 2.0 * vp.X_uu * jnp.abs(p.u_d)
+    # the builtin abs: Python floats stay floats, so check() runs no JAX op (nothing
+    # compiled before a bad config is refused); arrays and tracers get lax.abs
+    d_ul = -vp.X_u - 2.0 * vp.X_uu * abs(p.u_d)
     return 2.0 * p.zeta_u * p.omega_u * vp.m_u - d_ul, vp.m_u * p.omega_u ** 2
 
 
