@@ -32,9 +32,10 @@ import numpy as np
 from jax.ad_checkpoint import checkpoint_name
 
 from ._partials import by_partials
-from ._trig import poly_atan2, poly_sincos
+from ._trig import poly_atan2, poly_sincos, poly_sincos_kernel
 
-__all__ = ["sat", "sinc", "sin_difference_quotient", "wrap_angle", "abs_smooth", "sincos",
+__all__ = ["sat", "sinc", "sin_difference_quotient",
+           "sin_difference_quotient_given", "wrap_angle", "abs_smooth", "sincos", "sincos_quarter_pi",
            "atan2", "TRIG", "TRIG_NAME"]
 
 #: The :func:`jax.ad_checkpoint.checkpoint_name` of the values of :func:`sincos` and
@@ -89,6 +90,24 @@ def _sincos_jvp(primals, tangents):
 
 
 @jax.custom_jvp
+def sincos_quarter_pi(x):
+    """:func:`sincos` of ``|x| <= pi/4`` [rad], with no argument reduction: on CPU the
+    polynomials alone (:func:`auvjax._trig.poly_sincos_kernel`), elsewhere as
+    :func:`sincos`. Derivative ``(cos x, -sin x) dx``."""
+    x = jnp.asarray(x)
+    if not _poly_ok(x):
+        return _lib_sincos(x)
+    return jax.lax.platform_dependent(x, cpu=poly_sincos_kernel, default=_lib_sincos)
+
+
+@sincos_quarter_pi.defjvp
+def _sincos_quarter_pi_jvp(primals, tangents):
+    (x,), (t,) = primals, tangents
+    s, c = (checkpoint_name(a, TRIG_NAME) for a in sincos_quarter_pi(x))
+    return (s, c), (c * t, -s * t)
+
+
+@jax.custom_jvp
 def atan2(y, x):
     """``atan2(y, x)`` [rad] in ``[-pi, pi]``, of arrays of one real dtype. Derivative
     ``(x dy - y dx) / (x^2 + y^2)``, taken as 0 at the origin (where atan2 is 0)."""
@@ -126,12 +145,18 @@ def sinc(x):
     the unselected branch (double where).
     """
     x = jnp.asarray(x)
+    return _sinc_of(x, None)
+
+
+def _sinc_of(x, sin_x):
+    """``sinc x`` (:func:`sinc`), from ``sin_x = sin x`` when given."""
     eps = 1e-3 if x.dtype == jnp.float64 else 5e-2
     small = jnp.abs(x) < eps
     x_safe = jnp.where(small, jnp.ones_like(x), x)
     x2 = x * x
     series = 1.0 - x2 / 6.0 * (1.0 - x2 / 20.0 * (1.0 - x2 / 42.0))
-    return jnp.where(small, series, sincos(x_safe)[0] / x_safe)
+    sin_safe = sincos(x_safe)[0] if sin_x is None else sin_x
+    return jnp.where(small, series, sin_safe / x_safe)
 
 
 @by_partials
@@ -143,6 +168,21 @@ def sin_difference_quotient(a, b):
     derivatives are those of this smooth expression, so they are finite everywhere.
     """
     return sincos(0.5 * (a + b))[1] * sinc(0.5 * (a - b))
+
+
+@by_partials
+def sin_difference_quotient_given(a, b, sin_a, cos_a):
+    """:func:`sin_difference_quotient` ``S(a, b)`` where ``(sin a, cos a)`` is known.
+
+    With ``d = (a - b)/2``, ``cos((a + b)/2) = cos(a - d) = cos a cos d + sin a sin d``,
+    so one argument reduction (of ``d``) serves both factors, and ``sinc d`` reuses
+    ``sin d``. Equal to :func:`sin_difference_quotient` to rounding when
+    ``(sin_a, cos_a) = (sin a, cos a)``; a JVP must give ``sin_a, cos_a`` their
+    tangents ``cos_a da, -sin_a da``.
+    """
+    d = 0.5 * (a - b)
+    sin_d, cos_d = sincos(d)
+    return (cos_a * cos_d + sin_a * sin_d) * _sinc_of(d, sin_d)
 
 
 def wrap_angle(angle):

@@ -10,7 +10,7 @@ from typing import Any, NamedTuple
 
 import jax.numpy as jnp
 
-from ._numerics import sat, sincos
+from ._numerics import sat, sincos_quarter_pi
 from ._partials import by_partials
 from ._schedule import spline_factor
 
@@ -42,9 +42,16 @@ def transition_factor(u, tr: Transition, k_u):
 
     ``f = 0`` is fully actuated, ``f = 1`` under-actuated. f is C^1 in u (its slope
     vanishes where sat() clips). Requires ``u > 0``.
+
+    Evaluated in half the angle, ``f = 1/2 + sin h cos h`` with ``h = pi/4 sat(.)`` in
+    ``[-pi/4, pi/4]``, where sin and cos need no argument reduction; exactly 0 and 1
+    where sat() clips, so that ``tau_v = (1 - f) tau_v2`` is exactly 0 there.
     """
     z = k_u * (u * u - tr.u1 * tr.u2) / (u * (tr.u2 - tr.u1))
-    return 0.5 * (1.0 + sincos(0.5 * jnp.pi * sat(z))[0])
+    w = sat(z)
+    s, c = sincos_quarter_pi(0.25 * jnp.pi * w)
+    one = jnp.ones_like(w)
+    return jnp.where(w >= 1.0, one, jnp.where(w <= -1.0, 0.0 * one, 0.5 + s * c))
 
 
 def switch_speed(tr: Transition):

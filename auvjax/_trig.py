@@ -22,6 +22,9 @@ distinct sine/cosine arguments per evaluation, ran 17 argument reductions (9 wit
 division). ``benchmarks/bench_step_cost.py`` counts the FLOP per evaluation (stored in
 ``benchmarks/results/run_all/step_cost.json``: 2407 before this, at 813fc65).
 
+:func:`poly_sincos_kernel` is the polynomial pair alone, for arguments known to lie in
+``[-pi/4, pi/4]`` (the transition factor (29) is written in half its angle for this).
+
 These are the primal values only; :mod:`auvjax._numerics` gives them their
 derivatives and chooses them per backend and dtype.
 
@@ -34,7 +37,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["poly_sincos", "poly_atan2"]
+__all__ = ["poly_sincos", "poly_sincos_kernel", "poly_atan2"]
 
 # pi/2 = P1 + P2 + P3 (Cephes DP1..DP3 of pi/4, times 2: exact in binary)
 _PIO2_64 = (1.57079625129699707031e0, 7.54978941586159635335e-8, 5.39030285815811905290e-15)
@@ -78,16 +81,24 @@ def _is64(x) -> bool:
     return x.dtype == np.float64
 
 
-def poly_sincos(x):
-    """``(sin x, cos x)`` of a real array ``x`` [rad] (see the module docstring)."""
-    x = jnp.asarray(x)
-    is64 = _is64(x)
-    p1, p2, p3 = _PIO2_64 if is64 else _PIO2_32
-    n = jnp.round(x * (2.0 / np.pi))
-    r = ((x - n * p1) - n * p2) - n * p3
+def poly_sincos_kernel(r):
+    """``(sin r, cos r)`` for ``|r| <= pi/4`` [rad]: the Cephes polynomials alone, with
+    no argument reduction (outside that range the result is not sin/cos)."""
+    r = jnp.asarray(r)
+    is64 = _is64(r)
     z = r * r
     s = r + r * z * _horner(_SIN_64 if is64 else _SIN_32, z)
     c = 1.0 - 0.5 * z + z * z * _horner(_COS_64 if is64 else _COS_32, z)
+    return s, c
+
+
+def poly_sincos(x):
+    """``(sin x, cos x)`` of a real array ``x`` [rad] (see the module docstring)."""
+    x = jnp.asarray(x)
+    p1, p2, p3 = _PIO2_64 if _is64(x) else _PIO2_32
+    n = jnp.round(x * (2.0 / np.pi))
+    r = ((x - n * p1) - n * p2) - n * p3
+    s, c = poly_sincos_kernel(r)
     q = n.astype(jnp.int32) & 3
     swap = (q & 1) == 1
     one = jnp.ones_like(r)

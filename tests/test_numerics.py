@@ -31,6 +31,33 @@ def test_sin_difference_quotient_at_and_near_zero_over_zero():
     np.testing.assert_allclose(h, -np.cos(0.3) / 3, rtol=1e-10)
 
 
+@pytest.mark.parametrize("dtype,tol", [(jnp.float64, 4e-15), (jnp.float32, 2e-6)])
+def test_sin_difference_quotient_given_sin_cos_equals_the_two_angle_form(dtype, tol):
+    """S(a, b) from (sin a, cos a) and one sincos of (a - b)/2 (what the paper law
+    uses) against S(a, b) of a and b: values, and the first and second derivatives
+    along a direction when (sin a, cos a) get their tangents (cos a, -sin a) da."""
+    from auvjax._numerics import sin_difference_quotient_given as S_given
+    rng = np.random.default_rng(3)
+    a = np.concatenate([rng.uniform(-np.pi, np.pi, 200), [0.3, 1.0, -2.0, np.pi, 0.2]])
+    b = np.concatenate([rng.uniform(-0.5 * np.pi, 0.5 * np.pi, 200),
+                        [0.3, 1.0 + 1e-9, -2.0 - 1e-5, -1.5, 0.2 + 2.1e-3]])
+    a, b = jnp.asarray(a, dtype), jnp.asarray(b, dtype)
+    da, db = jnp.asarray(rng.normal(size=a.shape), dtype), jnp.asarray(rng.normal(size=a.shape), dtype)
+
+    def given(x, y):
+        return S_given(x, y, jnp.sin(x), jnp.cos(x))
+
+    np.testing.assert_allclose(given(a, b), aj.sin_difference_quotient(a, b), atol=tol)
+
+    def d1(f):
+        return lambda x, y: jax.jvp(f, (x, y), (da, db))[1]
+
+    np.testing.assert_allclose(d1(given)(a, b), d1(aj.sin_difference_quotient)(a, b), atol=tol)
+    np.testing.assert_allclose(jax.jvp(d1(given), (a, b), (da, db))[1],
+                               jax.jvp(d1(aj.sin_difference_quotient), (a, b), (da, db))[1],
+                               atol=10 * tol)
+
+
 def test_wrap_angle_range_and_gradient():
     x = jnp.linspace(-20, 20, 4001)
     w = np.asarray(aj.wrap_angle(x))
@@ -65,3 +92,22 @@ def test_transition_factor_closed_form_thresholds():
     for u in (0.5, 1.5):
         assert abs(float(df(u - 1e-7, 1.0)) - float(df(u + 1e-7, 1.0))) < 1e-5
     np.testing.assert_allclose(float(f(np.sqrt(0.75), 1.0)), 0.5, rtol=1e-14)
+
+
+@pytest.mark.parametrize("dtype,tol", [(jnp.float64, 4e-16), (jnp.float32, 2.4e-7)])
+def test_transition_factor_in_half_the_angle_matches_the_sine_of_29(dtype, tol):
+    """f = 1/2 + sin h cos h (h = pi/4 sat z, no argument reduction) against the
+    printed 1/2 (1 + sin(pi/2 sat z)) in float64 NumPy, and its slope against the
+    closed form (pi/4) cos(pi/2 z) dz/du; exactly 0 and 1 where sat() clips."""
+    tr = aj.Transition(0.5, 1.5)
+    u = np.linspace(0.3, 1.8, 3001)
+    z = (u * u - tr.u1 * tr.u2) / (u * (tr.u2 - tr.u1))
+    ref = 0.5 * (1.0 + np.sin(0.5 * np.pi * np.clip(z, -1, 1)))
+    uj = jnp.asarray(u, dtype)
+    f = np.asarray(aj.transition_factor(uj, tr, 1.0), np.float64)
+    np.testing.assert_allclose(f, ref, atol=tol)
+    assert np.all(f[u <= tr.u1] == 0.0) and np.all(f[u >= tr.u2] == 1.0)
+    dz = (1.0 + tr.u1 * tr.u2 / (u * u)) / (tr.u2 - tr.u1)
+    slope_ref = np.where(np.abs(z) < 1, 0.25 * np.pi * np.cos(0.5 * np.pi * z) * dz, 0.0)
+    slope = jax.vmap(jax.grad(lambda x: aj.transition_factor(x, tr, 1.0)))(uj)
+    np.testing.assert_allclose(np.asarray(slope, np.float64), slope_ref, atol=20 * tol)

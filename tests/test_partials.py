@@ -43,6 +43,9 @@ CASES = {
                       _numerics.sin_difference_quotient.__wrapped__, (0.3, 0.3)),
     "S": (aj.sin_difference_quotient, _numerics.sin_difference_quotient.__wrapped__,
           (0.3, -1.1)),
+    "S given sin a, cos a": (_numerics.sin_difference_quotient_given,
+                             _numerics.sin_difference_quotient_given.__wrapped__,
+                             (2.9, -1.1, np.sin(2.9), np.cos(2.9))),
 }
 
 

@@ -40,6 +40,22 @@ def test_sincos_matches_numpy_over_a_wide_range(dtype, atol):
     np.testing.assert_array_less(np.abs(np.asarray(c2, np.float64) - np.cos(xd)), atol)
 
 
+@pytest.mark.parametrize("dtype,atol", [(np.float64, 2.3e-16), (np.float32, 1.2e-7)])
+def test_sincos_without_reduction_on_its_range(dtype, atol):
+    """sincos_quarter_pi (the polynomials alone, _trig.poly_sincos_kernel on CPU) on
+    [-pi/4, pi/4] against NumPy, and its derivative (cos x, -sin x)."""
+    from auvjax._numerics import sincos_quarter_pi
+    x = np.concatenate([np.linspace(-np.pi / 4, np.pi / 4, 20001), [0.0, -0.0, 1e-300]])
+    x = x.astype(dtype)
+    xd = x.astype(np.float64)
+    s, c = jax.jit(sincos_quarter_pi)(jnp.asarray(x))
+    assert s.dtype == dtype
+    np.testing.assert_array_less(np.abs(np.asarray(s, np.float64) - np.sin(xd)), atol)
+    np.testing.assert_array_less(np.abs(np.asarray(c, np.float64) - np.cos(xd)), atol)
+    ds = jax.vmap(jax.grad(lambda t: sincos_quarter_pi(t)[0]))(jnp.asarray(x))
+    np.testing.assert_array_less(np.abs(np.asarray(ds, np.float64) - np.cos(xd)), atol)
+
+
 def test_sincos_exact_where_the_closed_loop_needs_it():
     """sin(pi/2) = 1 exactly (f(u) = 1 makes tau_v exactly 0), sin 0 = 0, cos 0 = 1."""
     for dt in (np.float64, np.float32):

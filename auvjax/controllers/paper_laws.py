@@ -26,7 +26,7 @@ import jax.numpy as jnp
 
 from .._guidance import (FrenetErrors, error_dynamics, frenet_errors_from_directions,
                          look_ahead, los_angle)
-from .._numerics import atan2, sin_difference_quotient, sincos
+from .._numerics import atan2, sin_difference_quotient_given, sincos
 from .._options import check_paper_choices
 from .._path import curvature_derivatives, path_point
 from .._state import State
@@ -120,7 +120,8 @@ def _r_d_law(sg: _Signals, psi_los_dot, k2, S=None):
     """Eq. (12): ``r_d = psi_los_dot - y_e v_t S(psi_e, psi_los) - k2 (psi_e - psi_los)
     - beta_dot + c_c s_dot``; ``S`` may be passed when already known."""
     e = sg.e
-    S = sin_difference_quotient(e.psi_e, sg.psi_los) if S is None else S
+    if S is None:
+        S = sin_difference_quotient_given(e.psi_e, sg.psi_los, sg.sin_e, sg.cos_e)
     return (
         psi_los_dot
         - e.y_e * sg.v_t * S
@@ -282,7 +283,9 @@ def _rates_analytic(q, cp, path, mode, under=None):
     a = f * vp.m_u * u * u / (vp.m_v * v_t2)  # -d(beta_ddot)/d(r_dot) (notes A7)
 
     # D[y_e v_t S(psi_e, psi_los)] (notes A2)
-    S, S_dot = jax.jvp(sin_difference_quotient, (e.psi_e, sg.psi_los), (psi_e_dot, psi_los_dot))
+    # (sin_e, cos_e) = (sin, cos) psi_e: their tangents are (cos_e, -sin_e) psi_e_dot
+    S, S_dot = jax.jvp(sin_difference_quotient_given, (e.psi_e, sg.psi_los, sin_e, cos_e),
+                       (psi_e_dot, psi_los_dot, cos_e * psi_e_dot, -sin_e * psi_e_dot))
     T_dot = (y_e_dot * v_t + y_e * v_t_dot) * S + y_e * v_t * S_dot
 
     r_d = _r_d_law(sg, psi_los_dot, g.k2, S)
