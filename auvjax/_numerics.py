@@ -127,13 +127,25 @@ def _atan2_jvp(primals, tangents):
     return out, jnp.where(r2 > 0, (x * ty - y * tx) / r2_safe, jnp.zeros_like(r2))
 
 
+@jax.custom_jvp
 def sat(x):
     """Saturation ``sat(x) = min(1, max(-1, x))`` of Secs. 3.2 and (29).
 
-    Its derivative is 1 inside (-1, 1) and 0 outside; at the corners JAX returns 1/2,
-    which is finite.
+    Its derivative is 1 inside (-1, 1), 0 outside and 1/2 at the corners, the values
+    JAX gives ``jnp.clip``; here they are selected, where JAX's rule for min/max
+    divides by 1 or 2 (a floating-point division per use, in every derivative of the
+    laws).
     """
     return jnp.clip(x, -1.0, 1.0)
+
+
+@sat.defjvp
+def _sat_jvp(primals, tangents):
+    (x,), (t,) = primals, tangents
+    x = jnp.asarray(x)
+    ax, one = jnp.abs(x), jnp.ones_like(x)
+    slope = jnp.where(ax < 1.0, one, jnp.where(ax == 1.0, 0.5 * one, 0.0 * one))
+    return sat(x), slope * t
 
 
 def sinc(x):

@@ -76,6 +76,13 @@ def test_abs_smooth_and_sat_have_finite_gradients():
     np.testing.assert_allclose(float(aj.abs_smooth(-0.3, 0.01)), np.sqrt(0.09 + 1e-4) - 0.01)
     for x in (-1.0, 1.0):
         assert np.isfinite(float(jax.grad(aj.sat)(x)))
+    # sat's own rule gives jnp.clip's derivatives (1 inside, 1/2 at the corners, 0
+    # outside), and the second derivative 0
+    x = jnp.asarray([-3.0, -1.0, -0.4, 0.0, 0.9, 1.0, 2.0])
+    d_sat = jax.vmap(jax.grad(aj.sat))(x)
+    np.testing.assert_array_equal(d_sat, jax.vmap(jax.grad(lambda v: jnp.clip(v, -1.0, 1.0)))(x))
+    np.testing.assert_array_equal(d_sat, [0.0, 0.5, 1.0, 1.0, 1.0, 0.5, 0.0])
+    np.testing.assert_array_equal(jax.vmap(jax.grad(jax.grad(aj.sat)))(x), np.zeros(7))
 
 
 def test_transition_factor_closed_form_thresholds():
