@@ -72,39 +72,35 @@ def _lib_sincos(x):
     return jnp.sin(x), jnp.cos(x)
 
 
-@jax.custom_jvp
-def sincos(x):
-    """``(sin x, cos x)`` [x in rad], one argument reduction for both (see the module
-    docstring for which implementation). Derivative ``(cos x, -sin x) dx``."""
-    x = jnp.asarray(x)
-    if not _poly_ok(x):
-        return _lib_sincos(x)
-    return jax.lax.platform_dependent(x, cpu=poly_sincos, default=_lib_sincos)
+def _sincos_function(name: str, poly, doc: str):
+    """A ``(sin x, cos x)`` with derivative ``(cos x, -sin x) dx``: ``poly`` on CPU where
+    :func:`poly_selected`, XLA's library functions elsewhere."""
+
+    def fn(x):
+        x = jnp.asarray(x)
+        if not _poly_ok(x):
+            return _lib_sincos(x)
+        return jax.lax.platform_dependent(x, cpu=poly, default=_lib_sincos)
+
+    fn.__name__ = fn.__qualname__ = name
+    fn.__doc__ = doc
+    fn = jax.custom_jvp(fn)
+
+    @fn.defjvp
+    def _jvp(primals, tangents):
+        (x,), (t,) = primals, tangents
+        s, c = (checkpoint_name(a, TRIG_NAME) for a in fn(x))  # per array (jax 0.6.1)
+        return (s, c), (c * t, -s * t)
+
+    return fn
 
 
-@sincos.defjvp
-def _sincos_jvp(primals, tangents):
-    (x,), (t,) = primals, tangents
-    s, c = (checkpoint_name(a, TRIG_NAME) for a in sincos(x))  # per array (jax 0.6.1)
-    return (s, c), (c * t, -s * t)
+sincos = _sincos_function("sincos", poly_sincos, """``(sin x, cos x)`` [x in rad], one argument reduction for both (see the module
+    docstring for which implementation). Derivative ``(cos x, -sin x) dx``.""")
 
-
-@jax.custom_jvp
-def sincos_quarter_pi(x):
-    """:func:`sincos` of ``|x| <= pi/4`` [rad], with no argument reduction: on CPU the
+sincos_quarter_pi = _sincos_function("sincos_quarter_pi", poly_sincos_kernel, """:func:`sincos` of ``|x| <= pi/4`` [rad], with no argument reduction: on CPU the
     polynomials alone (:func:`auvjax._trig.poly_sincos_kernel`), elsewhere as
-    :func:`sincos`. Derivative ``(cos x, -sin x) dx``."""
-    x = jnp.asarray(x)
-    if not _poly_ok(x):
-        return _lib_sincos(x)
-    return jax.lax.platform_dependent(x, cpu=poly_sincos_kernel, default=_lib_sincos)
-
-
-@sincos_quarter_pi.defjvp
-def _sincos_quarter_pi_jvp(primals, tangents):
-    (x,), (t,) = primals, tangents
-    s, c = (checkpoint_name(a, TRIG_NAME) for a in sincos_quarter_pi(x))
-    return (s, c), (c * t, -s * t)
+    :func:`sincos`. Derivative ``(cos x, -sin x) dx``.""")
 
 
 @jax.custom_jvp
