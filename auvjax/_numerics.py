@@ -34,9 +34,9 @@ from jax.ad_checkpoint import checkpoint_name
 from ._partials import by_partials
 from ._trig import poly_atan2, poly_sincos, poly_sincos_kernel
 
-__all__ = ["sat", "sinc", "sin_difference_quotient",
-           "sin_difference_quotient_given", "wrap_angle", "abs_smooth", "sincos", "sincos_quarter_pi",
-           "atan2", "TRIG", "TRIG_NAME"]
+__all__ = ["sat", "sinc", "sin_difference_quotient", "sin_difference_quotient_given",
+           "wrap_angle", "abs_smooth", "sincos", "sincos_quarter_pi", "atan2", "TRIG",
+           "TRIG_NAME"]
 
 #: The :func:`jax.ad_checkpoint.checkpoint_name` of the values of :func:`sincos` and
 #: :func:`atan2` under differentiation, which the ``"pointwise"`` checkpoint policy
@@ -152,12 +152,12 @@ def sinc(x):
     below the working precision; elsewhere ``sin(x) / x`` with ``x`` replaced by 1 in
     the unselected branch (double where).
     """
-    x = jnp.asarray(x)
     return _sinc_of(x, None)
 
 
 def _sinc_of(x, sin_x):
     """``sinc x`` (:func:`sinc`), from ``sin_x = sin x`` when given."""
+    x = jnp.asarray(x)
     eps = 1e-3 if x.dtype == jnp.float64 else 5e-2
     small = jnp.abs(x) < eps
     x_safe = jnp.where(small, jnp.ones_like(x), x)
@@ -167,6 +167,18 @@ def _sinc_of(x, sin_x):
     return jnp.where(small, series, sin_safe / x_safe)
 
 
+def _sin_difference_quotient(a, b, sin_a, cos_a):
+    """:func:`sin_difference_quotient` ``S(a, b)`` where ``(sin a, cos a)`` is known.
+
+    With ``d = (a - b)/2``, ``cos((a + b)/2) = cos(a - d) = cos a cos d + sin a sin d``,
+    so one argument reduction (of ``d``) serves both factors, and ``sinc d`` reuses
+    ``sin d``. A JVP must give ``sin_a, cos_a`` their tangents ``cos_a da, -sin_a da``.
+    """
+    d = 0.5 * (a - b)
+    sin_d, cos_d = sincos(d)
+    return (cos_a * cos_d + sin_a * sin_d) * _sinc_of(d, sin_d)
+
+
 @by_partials
 def sin_difference_quotient(a, b):
     """``S(a, b) = (sin a - sin b) / (a - b)``, the quotient of (9) and (12).
@@ -174,23 +186,12 @@ def sin_difference_quotient(a, b):
     Written as ``cos((a + b)/2) * sinc((a - b)/2)`` (a product-to-sum identity), which
     removes the 0/0 at ``a = b`` where ``S(a, a) = cos a`` (paper notes B7). Its
     derivatives are those of this smooth expression, so they are finite everywhere.
+    Evaluated as :func:`sin_difference_quotient_given` with ``sincos(a)``.
     """
-    return sincos(0.5 * (a + b))[1] * sinc(0.5 * (a - b))
+    return _sin_difference_quotient(a, b, *sincos(a))
 
 
-@by_partials
-def sin_difference_quotient_given(a, b, sin_a, cos_a):
-    """:func:`sin_difference_quotient` ``S(a, b)`` where ``(sin a, cos a)`` is known.
-
-    With ``d = (a - b)/2``, ``cos((a + b)/2) = cos(a - d) = cos a cos d + sin a sin d``,
-    so one argument reduction (of ``d``) serves both factors, and ``sinc d`` reuses
-    ``sin d``. Equal to :func:`sin_difference_quotient` to rounding when
-    ``(sin_a, cos_a) = (sin a, cos a)``; a JVP must give ``sin_a, cos_a`` their
-    tangents ``cos_a da, -sin_a da``.
-    """
-    d = 0.5 * (a - b)
-    sin_d, cos_d = sincos(d)
-    return (cos_a * cos_d + sin_a * sin_d) * _sinc_of(d, sin_d)
+sin_difference_quotient_given = by_partials(_sin_difference_quotient)
 
 
 def wrap_angle(angle):

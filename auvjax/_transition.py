@@ -50,8 +50,7 @@ def transition_factor(u, tr: Transition, k_u):
     z = k_u * (u * u - tr.u1 * tr.u2) / (u * (tr.u2 - tr.u1))
     w = sat(z)
     s, c = sincos_quarter_pi(0.25 * jnp.pi * w)
-    one = jnp.ones_like(w)
-    return jnp.where(w >= 1.0, one, jnp.where(w <= -1.0, 0.0 * one, 0.5 + s * c))
+    return jnp.where(w >= 1.0, jnp.ones_like(w), jnp.where(w <= -1.0, jnp.zeros_like(w), 0.5 + s * c))
 
 
 def switch_speed(tr: Transition):

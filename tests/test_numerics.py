@@ -31,11 +31,12 @@ def test_sin_difference_quotient_at_and_near_zero_over_zero():
     np.testing.assert_allclose(h, -np.cos(0.3) / 3, rtol=1e-10)
 
 
-@pytest.mark.parametrize("dtype,tol", [(jnp.float64, 4e-15), (jnp.float32, 2e-6)])
-def test_sin_difference_quotient_given_sin_cos_equals_the_two_angle_form(dtype, tol):
+@pytest.mark.parametrize("dtype,tol,tol2", [(jnp.float64, 4e-15, 4e-14), (jnp.float32, 2e-6, 1e-4)])
+def test_sin_difference_quotient_given_sin_cos_equals_the_two_angle_form(dtype, tol, tol2):
     """S(a, b) from (sin a, cos a) and one sincos of (a - b)/2 (what the paper law
-    uses) against S(a, b) of a and b: values, and the first and second derivatives
-    along a direction when (sin a, cos a) get their tangents (cos a, -sin a) da."""
+    uses, and sin_difference_quotient with sincos(a)) against the two-angle form
+    cos((a + b)/2) sinc((a - b)/2): values, and the first and second derivatives along
+    a direction when (sin a, cos a) get their tangents (cos a, -sin a) da."""
     from auvjax._numerics import sin_difference_quotient_given as S_given
     rng = np.random.default_rng(3)
     a = np.concatenate([rng.uniform(-np.pi, np.pi, 200), [0.3, 1.0, -2.0, np.pi, 0.2]])
@@ -47,15 +48,22 @@ def test_sin_difference_quotient_given_sin_cos_equals_the_two_angle_form(dtype, 
     def given(x, y):
         return S_given(x, y, jnp.sin(x), jnp.cos(x))
 
-    np.testing.assert_allclose(given(a, b), aj.sin_difference_quotient(a, b), atol=tol)
+    def two_angle(x, y):  # the product-to-sum form, with XLA's own cos (run in float64)
+        return jnp.cos(0.5 * (x + y)) * aj.sinc(0.5 * (x - y))
 
-    def d1(f):
-        return lambda x, y: jax.jvp(f, (x, y), (da, db))[1]
+    a64, b64, da64, db64 = (v.astype(jnp.float64) for v in (a, b, da, db))
+    np.testing.assert_allclose(given(a, b), two_angle(a64, b64), atol=tol)
+    np.testing.assert_allclose(aj.sin_difference_quotient(a, b), two_angle(a64, b64), atol=tol)
 
-    np.testing.assert_allclose(d1(given)(a, b), d1(aj.sin_difference_quotient)(a, b), atol=tol)
-    np.testing.assert_allclose(jax.jvp(d1(given), (a, b), (da, db))[1],
-                               jax.jvp(d1(aj.sin_difference_quotient), (a, b), (da, db))[1],
-                               atol=10 * tol)
+    def d1(f, ta, tb):
+        return lambda x, y: jax.jvp(f, (x, y), (ta, tb))[1]
+
+    np.testing.assert_allclose(d1(given, da, db)(a, b), d1(two_angle, da64, db64)(a64, b64),
+                               atol=tol)
+    # float32: sinc'' near its series threshold loses ~eps/x^2 to cancellation
+    np.testing.assert_allclose(jax.jvp(d1(given, da, db), (a, b), (da, db))[1],
+                               jax.jvp(d1(two_angle, da64, db64), (a64, b64), (da64, db64))[1],
+                               atol=tol2)
 
 
 def test_wrap_angle_range_and_gradient():
