@@ -7,12 +7,15 @@ are for the boundary, where values are concrete.
 
 from __future__ import annotations
 
+import math
+
 import jax
 import numpy as np
 
 from ._errors import ConfigError
 
-__all__ = ["check_scenario", "check_masses", "concrete", "MASSES"]
+__all__ = ["check_scenario", "check_masses", "check_value", "concrete", "require_finite",
+           "require_positive", "fmt_array", "MASSES"]
 
 #: The masses of (3) that must be positive: ``(property, rigid-body term, added mass)``,
 #: ``property = term - added mass``.
@@ -29,22 +32,26 @@ def concrete(x):
     return arr
 
 
-def _finite(name, x):
+def require_finite(name, x):
+    """``x`` as a NumPy array (``None`` for a tracer); ``ValueError`` naming ``name`` if
+    it is not finite."""
     arr = concrete(x)
     if arr is not None and not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, got {_fmt(arr)}")
+        raise ValueError(f"{name} must be finite, got {fmt_array(arr)}")
     return arr
 
 
-def _fmt(arr):
+def fmt_array(arr):
+    """A value for an error message: a float, or a short array."""
     arr = np.asarray(arr)
     return repr(float(arr)) if arr.ndim == 0 else np.array2string(arr, threshold=6)
 
 
-def _positive(name, x):
-    arr = _finite(name, x)
+def require_positive(name, x):
+    """``ValueError`` naming ``name`` unless the concrete ``x`` is finite and > 0."""
+    arr = require_finite(name, x)
     if arr is not None and not np.all(arr > 0):
-        raise ValueError(f"{name} must be > 0, got {_fmt(arr)}")
+        raise ValueError(f"{name} must be > 0, got {fmt_array(arr)}")
 
 
 def check_masses(vp, where: str = "vehicle", hint: str = "") -> None:
@@ -53,77 +60,74 @@ def check_masses(vp, where: str = "vehicle", hint: str = "") -> None:
     ``where`` names the vehicle in the message (``vehicle``, ``plant``, ...)."""
     m = concrete(vp.m)
     if m is not None and not np.all(m > 0):
-        raise ConfigError(f"{where}.m must be > 0, got {_fmt(m)}{hint}")
+        raise ConfigError(f"{where}.m must be > 0, got {fmt_array(m)}{hint}")
     for key, a, b in MASSES:
         val = concrete(getattr(vp, key))
         if val is not None and not np.all(val > 0):
-            raise ConfigError(f"{where}: {key} = {a} - {b} must be > 0, got {_fmt(val)}{hint}")
+            raise ConfigError(f"{where}: {key} = {a} - {b} must be > 0, got {fmt_array(val)}{hint}")
 
 
 def check_scenario(sc) -> None:
-    """Raise ``ValueError`` for an invalid :class:`auvjax.Scenario` (concrete leaves)."""
-    for group in ("vehicle", "gains", "transition", "reference", "initial"):
+    """Raise ``ValueError`` for an invalid :class:`auvjax.Scenario` (concrete leaves):
+    the world only -- the vehicle (finite, I_z, L and the masses (3) positive), the
+    initial state (finite, u > 0) and the path (finite). A controller checks its own
+    parameters (:meth:`auvjax.Controller.check`)."""
+    for group in ("vehicle", "initial"):
         nt = getattr(sc, group)
         for key, val in zip(nt._fields, nt):
-            _finite(f"{group}.{key}", val)
-    for key, val in zip(sc.gains._fields, sc.gains):
-        _positive(f"gains.{key}", val)
+            require_finite(f"{group}.{key}", val)
     vp = sc.vehicle
     for key in ("I_z", "L"):
-        _positive(f"vehicle.{key}", getattr(vp, key))
+        require_positive(f"vehicle.{key}", getattr(vp, key))
     check_masses(vp)
-    m_u, m_v = concrete(vp.m_u), concrete(vp.m_v)
-    if m_u is not None and m_v is not None and not np.all(m_u < m_v):
-        raise ValueError(
-            "vehicle: condition (20) m_u < m_v is violated: m_u = m - X_udot = "
-            f"{_fmt(m_u)}, m_v = m - Y_vdot = {_fmt(m_v)} (need X_udot > Y_vdot)"
-        )
-    u1 = concrete(sc.transition.u1)
-    u2 = concrete(sc.transition.u2)
-    _positive("transition.u1", sc.transition.u1)
-    if u1 is not None and u2 is not None and not np.all(u1 < u2):
-        raise ValueError(f"transition.u1 must be < transition.u2, got u1={_fmt(u1)}, u2={_fmt(u2)}")
-    _check_shape(sc.transition)
-    _check_schedule(getattr(sc, "schedule", None))
-    _positive("reference.u_d", sc.reference.u_d)
     u0 = concrete(sc.initial.u)
     if u0 is not None and not np.all(u0 > 0):
-        raise ValueError(f"initial.u must be > 0 (the laws assume u > 0), got {_fmt(u0)}")
-    eps = _finite("path.abs_eps", sc.abs_eps)
-    if eps is not None and not np.all(eps >= 0):
-        raise ValueError(f"path.abs_eps must be >= 0, got {_fmt(eps)}")
-    leaves = jax.tree_util.tree_leaves(sc.path)
-    for leaf in leaves:
-        _finite("path", leaf)
+        raise ValueError(f"initial.u must be > 0 (the laws assume u > 0), got {fmt_array(u0)}")
+    for leaf in jax.tree_util.tree_leaves(sc.path):
+        require_finite("path", leaf)
 
 
-def _check_shape(tr) -> None:
-    """A spline transition (``Transition.shape``): >= 2 values, 0 to 1, increasing."""
-    shape = None if tr.shape is None else concrete(tr.shape)
-    if shape is None:
-        return
-    if shape.ndim != 1 or shape.shape[0] < 2:
-        raise ValueError(f"transition.shape needs >= 2 knot values, got {_fmt(shape)}")
-    if shape[0] != 0.0 or shape[-1] != 1.0 or not np.all(np.diff(shape) > 0):
-        raise ValueError("transition.shape must increase strictly from 0 to 1, got "
-                         f"{_fmt(shape)}")
-
-
-def _check_schedule(sch) -> None:
-    """A speed schedule (:class:`auvjax.GainSchedule`): >= 2 increasing knot speeds and
-    one finite log-ratio per knot for each gain of k0-k5."""
-    if sch is None:
-        return
-    speeds = concrete(sch.speeds)
-    if speeds is None:
-        return
-    if speeds.ndim != 1 or speeds.shape[0] < 2 or not np.all(np.diff(speeds) > 0):
-        raise ValueError("schedule.speeds must be >= 2 strictly increasing speeds, got "
-                         f"{_fmt(speeds)}")
-    for name, z in sch.log_ratio.items():
-        if name not in ("k0", "k1", "k2", "k3", "k4", "k5"):
-            raise ValueError(f"schedule.{name}: no such schedulable gain (k0..k5)")
-        zc = _finite(f"schedule.{name}", z)
-        if zc is not None and zc.shape != speeds.shape:
-            raise ValueError(f"schedule.{name} needs one value per speed "
-                             f"({speeds.shape[0]}), got shape {zc.shape}")
+def check_value(section, key, value, kind):
+    """``value`` of the config key ``section.key`` checked against its ``kind`` (the
+    kinds of :data:`auvjax.SCHEMA`: float, int, int? (or "none"), str, bool,
+    choice:a|b|c, floats, floats0 (may be empty), points); :class:`auvjax.ConfigError`
+    naming the key otherwise. Returns the value (ints given for floats as floats)."""
+    name = f"{section}.{key}"
+    if kind == "float":
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{name}: expected a number, got {value!r} ({type(value).__name__})")
+        value = float(value)
+        if not math.isfinite(value):
+            raise ConfigError(f"{name} must be finite, got {value!r}")
+        return value
+    if kind == "int" or kind == "int?":
+        if kind == "int?" and (value is None or (isinstance(value, str) and value.lower() == "none")):
+            return None
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{name}: expected an integer, got {value!r} ({type(value).__name__})")
+        return value
+    if kind == "str":
+        if not isinstance(value, str):
+            raise ConfigError(f"{name}: expected a string, got {value!r}")
+        return value
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise ConfigError(f"{name}: expected true or false, got {value!r}")
+        return value
+    if kind.startswith("choice:"):
+        choices = kind[len("choice:"):].split("|")
+        if value not in choices:
+            raise ConfigError(f"{name} must be one of {', '.join(choices)}; got {value!r}")
+        return value
+    if kind == "floats0" and isinstance(value, list) and not value:
+        return []
+    if kind in ("floats", "floats0"):
+        if not isinstance(value, list) or not value:
+            raise ConfigError(f"{name}: expected a non-empty list of numbers, got {value!r}")
+        return [check_value(section, f"{key}[{i}]", v, "float") for i, v in enumerate(value)]
+    if kind == "points":
+        if not isinstance(value, list) or not all(isinstance(p, list) and len(p) == 2 for p in value):
+            raise ConfigError(f"{name}: expected a list of [x, y] pairs, got {value!r}")
+        return [[check_value(section, f"{key}[{i}]", c, "float") for c in p]
+                for i, p in enumerate(value)]
+    raise AssertionError(kind)

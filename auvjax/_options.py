@@ -11,19 +11,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._transition import MODES
-
-__all__ = ["SimOptions", "DERIVATIVES", "PRECISIONS", "CHECKPOINTS", "check_options",
-           "check_paper_choices", "checkpoint_scheme", "run_dtype", "cast"]
-
-#: How the paper controller obtains the rates of (12): ``analytic`` (the hand-derived
-#: chain rule, fast) or ``autodiff`` (``jax.linearize`` of the law, the definition).
-DERIVATIVES = ("analytic", "autodiff")
+__all__ = ["SimOptions", "PRECISIONS", "CHECKPOINTS", "check_options", "checkpoint_scheme",
+           "run_dtype", "cast"]
 
 #: Precisions of a run; ``None`` means JAX's default float.
 PRECISIONS = ("float32", "float64")
 
-#: Reverse-mode checkpointing schemes of :attr:`SimOptions.checkpoint` (measured in
+#: Reverse-mode checkpointing schemes of :attr:`SimOptions.checkpoint` (compared by
 #: ``benchmarks/bench_tuning.py grad``; see docs/tuning.md "Gradient cost"):
 #:
 #: * ``"step"``: ``jax.checkpoint`` of each RK4 step; the backward pass recomputes the
@@ -38,8 +32,7 @@ PRECISIONS = ("float32", "float64")
 #:   carries plus one segment's carries.
 #:
 #: ``checkpoint=True`` selects :data:`CHECKPOINT_BEST`: ``"step"``, one carry per step
-#: (``"pointwise"`` keeps more per step, and at batch 64 x 20 s it is now the slower,
-#: 8.68x against 8.13x the forward pass; see docs/tuning.md).
+#: (``"pointwise"`` keeps more per step and was measured the slower; docs/tuning.md).
 CHECKPOINTS = ("step", "pointwise", "nested")
 CHECKPOINT_BEST = "step"
 
@@ -53,28 +46,23 @@ class SimOptions:
         horizon: simulated time [s]; must be a whole number of steps.
         save_every: store every n-th step in :attr:`Solution.trajectory`; ``None``
             stores nothing (only :class:`Metrics`), for batches and gradients.
-        mode: the paper controller's mode when no controller is given to
-            :func:`auvjax.simulate`: ``"transition"`` (default), ``"under"``,
-            ``"full"`` or ``"switch"`` (see :class:`auvjax.PaperController`).
         precision: ``"float32"``, ``"float64"`` or ``None`` (JAX's default float).
         max_error: bound on ``|x_e|, |y_e|`` [m] beyond which a run is diverged.
         checkpoint: reverse-mode checkpointing: ``False`` (none: every residual of
             every step is stored), ``True`` (the best measured scheme,
             :data:`CHECKPOINT_BEST`) or one of :data:`CHECKPOINTS`. The forward pass
             and the gradient's values are the same for all (to round-off).
-        derivatives: the paper controller's rates when no controller is given:
-            ``"analytic"`` (default, the hand-derived rates) or ``"autodiff"``
-            (``jax.linearize`` of the laws, the definition); equal to round-off.
+
+    The controller's own choices (the paper's ``mode`` and ``derivatives``) are fields
+    of the controller (:class:`auvjax.PaperController`), not options of the run.
     """
 
     dt: float = 0.01
     horizon: float = 150.0
     save_every: Optional[int] = 10
-    mode: str = "transition"
     precision: Optional[str] = None
     max_error: float = 1000.0
     checkpoint: bool | str = False
-    derivatives: str = "analytic"
 
     @property
     def n_steps(self) -> int:
@@ -99,7 +87,6 @@ def check_options(opts: SimOptions) -> int:
         raise ValueError(f"sim.dt must be <= sim.horizon = {opts.horizon!r}, got {opts.dt!r}")
     if opts.max_error <= 0:
         raise ValueError(f"sim.max_error must be > 0, got {opts.max_error!r}")
-    check_paper_choices(opts.mode, opts.derivatives)
     checkpoint_scheme(opts.checkpoint)
     if opts.precision not in (None,) + PRECISIONS:
         raise ValueError(f"sim.precision must be 'float32' or 'float64', got {opts.precision!r}")
@@ -123,17 +110,6 @@ def check_options(opts: SimOptions) -> int:
                 f"horizon/dt = {n}"
             )
     return n
-
-
-def check_paper_choices(mode: str, derivatives: str) -> None:
-    """The paper controller's static choices (``sim.mode``, ``sim.derivatives``): a
-    ``ValueError`` naming the key for a value outside :data:`auvjax.MODES` or
-    :data:`DERIVATIVES`."""
-    if mode not in MODES:
-        raise ValueError(f"sim.mode must be one of {', '.join(MODES)}; got {mode!r}")
-    if derivatives not in DERIVATIVES:
-        raise ValueError(
-            f"sim.derivatives must be one of {', '.join(DERIVATIVES)}; got {derivatives!r}")
 
 
 def checkpoint_scheme(checkpoint):

@@ -1,4 +1,9 @@
-"""A scenario: vehicle, gains, thresholds, references, initial state and path."""
+"""A scenario is the world of a run: the vehicle, the path and the initial state.
+
+What a controller knows (its gains, references, its model of the vehicle) is its own
+parameter pytree (:meth:`auvjax.Controller.default_params`); what the water does to
+the vehicle (a current, actuator limits) is the plant's (:mod:`auvjax.plants`).
+"""
 
 from __future__ import annotations
 
@@ -7,9 +12,7 @@ from typing import Any, NamedTuple
 
 from ._path import Polynomial
 from ._state import State
-from ._transition import Transition
 from ._vehicle import VehicleParams
-from .controllers.paper_laws import ControllerParams, Gains, Reference
 
 __all__ = ["Scenario", "paper_initial_state", "paper_scenario"]
 
@@ -20,38 +23,23 @@ def paper_initial_state() -> State:
 
 
 class Scenario(NamedTuple):
-    """All the numbers of one closed-loop run, as a pytree (every leaf may be traced).
+    """The world of one closed-loop run, as a pytree (every leaf may be traced).
 
     Attributes:
-        vehicle: Table 1 (and L); used by the controller and, unless a plant is given
-            to :func:`auvjax.simulate`, by the simulated vehicle as well.
-        gains: Table 3.
-        transition: thresholds u1, u2 of (29).
-        reference: u_d and beta_d.
+        vehicle: Table 1 (and L): the simulated vehicle unless a plant is given to
+            :func:`auvjax.simulate`, and the default model of the controllers.
         initial: the initial :class:`State` (``eta`` consistent with ``s``).
         path: the path to follow (Table 2's polynomial by default).
-        abs_eps: smoothing of ``|c_c|`` in (6), 0 = the paper's law (notes B4).
-        schedule: None (constant gains), or a speed schedule of some of k0-k5
-            (:class:`auvjax.GainSchedule`, relative to ``gains``).
     """
 
     vehicle: VehicleParams = VehicleParams()
-    gains: Gains = Gains()
-    transition: Transition = Transition()
-    reference: Reference = Reference()
     initial: State = paper_initial_state()
     path: Any = Polynomial()
-    abs_eps: float = 0.0
-    schedule: Any = None
-
-    def controller(self) -> ControllerParams:
-        """The :class:`ControllerParams` of this scenario."""
-        return ControllerParams(vehicle=self.vehicle, gains=self.gains,
-                                transition=self.transition, reference=self.reference,
-                                abs_eps=self.abs_eps, schedule=self.schedule)
 
 
 def paper_scenario() -> Scenario:
-    """The scenario of Sec. 4: S-path of Table 2, Table 1/3 values, u1=0.5, u2=1.5,
-    k_u=1, u_d=2 (notes C1). Run it for 150 s with dt = 0.01 s."""
+    """The scenario of Sec. 4: the S-path of Table 2, the vehicle of Table 1 and the
+    initial state of Sec. 4.2. With :class:`auvjax.PaperController` and its default
+    parameters (Table 3, u1 = 0.5, u2 = 1.5, k_u = 1, u_d = 2; notes C1) and dt = 0.01 s
+    over 150 s, it is the paper's run."""
     return Scenario()

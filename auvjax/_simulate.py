@@ -23,19 +23,12 @@ from ._options import SimOptions, cast, check_options, checkpoint_scheme, run_dt
 from ._scenario import Scenario
 from ._state import State
 from ._status import RK4_STABILITY, STATUS
+from .controllers import default_controller
 from .controllers.base import Controller, ControllerOutput
-from .controllers.paper import PaperController
 from .plants.base import Plant, check_is_plant
 from .plants.nominal import NominalPlant
 
-__all__ = [
-    "Metrics",
-    "Solution",
-    "simulate",
-    "closed_loop_rhs",
-    "default_controller",
-    "check_controller",
-]
+__all__ = ["Metrics", "Solution", "simulate", "closed_loop_rhs", "check_controller"]
 
 
 class Metrics(NamedTuple):
@@ -75,10 +68,10 @@ class Solution(NamedTuple):
     Attributes:
         trajectory: saved samples, stacked over time (None if ``save_every is None``):
             what the controller records (:meth:`auvjax.Controller.record`), an
-            :class:`auvjax.Trajectory` for the paper's controller.
+            :class:`auvjax.PaperTrajectory` for the paper's controller.
         final: last valid :class:`State` (frozen at divergence).
         final_output: the controller's signals at ``final`` (an
-            :class:`auvjax.ControlOutput` for the paper's controller).
+            :class:`auvjax.PaperSignals` for the paper's controller).
         status: int index into :data:`STATUS` (0 = ok).
         t_end: time reached: the horizon, or the time of divergence [s].
         metrics: :class:`Metrics`.
@@ -291,8 +284,6 @@ def _scan_steps(step, c, n, scheme):
 
 @partial(jax.jit, static_argnames=("n_steps", "save_every", "controller", "checkpoint"))
 def _solve(sc, plant, params, dt, max_error, *, n_steps, save_every, controller, checkpoint):
-    if params is None:
-        params = controller.default_params(sc)
     q0 = sc.initial
     z0 = (q0, plant.init(q0), controller.init(q0, params))
     t0 = jnp.zeros_like(dt)
@@ -336,27 +327,15 @@ def _solve(sc, plant, params, dt, max_error, *, n_steps, save_every, controller,
                     controller_state=carry.z[2])
 
 
-def default_controller(options: SimOptions) -> PaperController:
-    """The controller of a run given none: the paper's, in ``options.mode`` with
-    ``options.derivatives``."""
-    return PaperController.from_options(options)
-
-
-def check_controller(controller, options):
-    """Refuse what is not an :class:`auvjax.Controller`, and ``SimOptions.mode`` /
-    ``derivatives`` (which configure the default controller only) next to a controller
-    that does not match them, rather than ignore them."""
+def check_controller(controller) -> Controller:
+    """``controller``, or the default (the paper's) for ``None``; ``ValueError`` for
+    what is not an :class:`auvjax.Controller`."""
+    if controller is None:
+        return default_controller()
     if not isinstance(controller, Controller):
         raise ValueError(f"controller: expected an auvjax.Controller, got "
                          f"{type(controller).__name__}")
-    default = SimOptions()
-    if (options.mode, options.derivatives) == (default.mode, default.derivatives):
-        return
-    if controller != default_controller(options):
-        raise ValueError(
-            f"sim.mode = {options.mode!r} / sim.derivatives = {options.derivatives!r} "
-            f"configure the default paper controller, but controller = {controller!r} was "
-            "given: set them on the controller (e.g. PaperController(mode=...))")
+    return controller
 
 
 def simulate(scenario: Scenario, options: SimOptions = SimOptions(), plant=None,
@@ -369,16 +348,16 @@ def simulate(scenario: Scenario, options: SimOptions = SimOptions(), plant=None,
 
     Args:
         scenario: the :class:`Scenario` (default: the paper's, Sec. 4).
-        options: :class:`SimOptions` (dt, horizon, saving, precision; mode and
-            derivatives of the default controller).
+        options: :class:`SimOptions` (dt, horizon, saving, precision).
         plant: the simulated vehicle, any :class:`auvjax.Plant`; default
             ``NominalPlant(scenario.vehicle)``: the exact model in the loop, as in the
             paper.
         controller: any :class:`auvjax.Controller`; default the paper's,
-            ``PaperController(options.mode, options.derivatives)``.
+            ``PaperController()`` (mode ``transition``, analytic rates).
         params: the controller's parameter pytree; default
-            ``controller.default_params(scenario)`` (for the paper's controller: the
-            scenario's vehicle, gains, transition, references).
+            ``controller.default_params(scenario)`` (for the paper's controller: Table 3
+            gains and the paper's thresholds and references, with the scenario's vehicle
+            as its model).
 
     Returns:
         A :class:`Solution`.
@@ -392,16 +371,14 @@ def simulate(scenario: Scenario, options: SimOptions = SimOptions(), plant=None,
     n_steps = check_options(options)
     check_scenario(scenario)
     dtype = run_dtype(options.precision)
-    if controller is None:
-        controller = default_controller(options)
-    else:
-        check_controller(controller, options)
+    controller = check_controller(controller)
     if plant is None:
         plant = NominalPlant(scenario.vehicle)
     else:
         check_is_plant(plant)
-    controller.check(scenario, controller.default_params(scenario) if params is None else params,
-                     options)
+    if params is None:  # resolved here: the parameters are traced, never constants
+        params = controller.default_params(scenario)
+    controller.check(scenario, params, options)
     sc, plant, params = cast(scenario, dtype), cast(plant, dtype), cast(params, dtype)
     return _solve(
         sc, plant, params, jnp.asarray(options.dt, dtype), jnp.asarray(options.max_error, dtype),

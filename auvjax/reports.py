@@ -9,9 +9,9 @@ from typing import Optional
 import numpy as np
 
 from ._status import REASONS, STATUS
-from ._transition import switch_speed, transition_speeds
+from .controllers.paper import PaperParams, paper_params_in, switch_speed, transition_speeds
 
-__all__ = ["summarize", "compare_metrics", "markdown_table", "tail_window", "COMPARE_MODES",
+__all__ = ["summarize_run", "compare_metrics", "markdown_table", "tail_window", "COMPARE_MODES",
            "ROWS", "TAIL_WINDOW"]
 
 
@@ -42,13 +42,15 @@ def _first_time(t, u, hit, u_star):
     return float(t[i])
 
 
-def summarize(solution, scenario, options=None) -> dict:
+def summarize_run(solution, controller=None, params=None) -> dict:
     """A JSON-safe summary of one (unbatched) run.
 
     Args:
         solution: the :class:`auvjax.Solution`.
-        scenario: the :class:`auvjax.Scenario` it ran.
-        options: its :class:`auvjax.SimOptions` (for the mode; default ``transition``).
+        controller: the controller that ran it (for the paper's ``mode``; default the
+            paper's, ``transition``).
+        params: its parameters (the transition thresholds and k_u of a controller with
+            :class:`auvjax.PaperParams`; default the paper's).
 
     Returns:
         A dict of floats, strings, bools and None (never NaN):
@@ -82,12 +84,13 @@ def summarize(solution, scenario, options=None) -> dict:
     # the paper's transition (29) applies where the controller records f
     traj = solution.trajectory
     paper = "f" in traj._fields if traj is not None else hasattr(fo, "f")
-    mode = (getattr(options, "mode", "transition") or "transition") if paper else None
-    u1 = float(np.asarray(scenario.transition.u1))
-    u2 = float(np.asarray(scenario.transition.u2))
-    k_u = float(np.asarray(scenario.gains.k_u))
+    mode = getattr(controller, "mode", "transition") if paper else None
+    pp = paper_params_in(params) or PaperParams()
+    u1 = float(np.asarray(pp.transition.u1))
+    u2 = float(np.asarray(pp.transition.u2))
+    k_u = float(np.asarray(pp.gains.k_u))
     if mode == "switch":
-        u_lo = u_hi = float(switch_speed(scenario.transition))
+        u_lo = u_hi = float(switch_speed(pp.transition))
     else:
         u_lo, u_hi = transition_speeds(u1, u2, k_u)
 
@@ -127,7 +130,7 @@ def summarize(solution, scenario, options=None) -> dict:
 
 
 def _transition(t, u, f, u_lo, u_hi) -> dict:
-    """The transition window of (29) on the samples ``t, u, f`` (see :func:`summarize`)."""
+    """The transition window of (29) on the samples ``t, u, f`` (see :func:`summarize_run`)."""
     start = _first_time(t, u, f > 0, u_lo)
     end = None
     if start is not None:

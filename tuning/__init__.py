@@ -1,7 +1,9 @@
-"""Gradient-based tuning of the auvjax controller gains (k0-k5, k_u) with optax.
+"""Gradient-based tuning of any auvjax controller's parameters with optax (by default
+the paper's gains k0-k5, k_u).
 
 The cost J(θ) is a Monte Carlo mean of tracking ISE and normalised control effort
-(:mod:`tuning._cost`), θ the log-parameters (:mod:`tuning._params`), the optimiser
+(:mod:`tuning._cost`), θ the unconstrained coordinates of leaves of the controller's
+parameter pytree, addressed by path (:mod:`tuning._params`), the optimiser
 Adam with clipping, a cosine schedule, held-out selection and exact resume
 (:mod:`tuning._optimize`); ``auvjax tune`` runs :func:`run_command` (:mod:`tuning._command`).
 
@@ -29,7 +31,7 @@ from ._figures import transition_figure as transition_figure
 from ._params import DEFAULT_TUNE as DEFAULT_TUNE
 from ._params import build_space as build_space
 from ._params import sections_of as sections_of
-from ._params import TUNABLE as TUNABLE
+from ._params import tunable_names as tunable_names
 from ._params import ParamSpace as ParamSpace
 from ._params import parse_tune as parse_tune
 from ._objective import OBJECTIVES as OBJECTIVES

@@ -34,7 +34,9 @@ import time
 import jax
 import numpy as np
 
-from auvjax import is_writer, path_point, plant_from_config, simulate, to_toml
+from auvjax import path_point, plant_from_config, simulate, to_toml
+from auvjax.batch import is_writer
+from auvjax.config import controller_spec
 
 from ._cost import CostModel
 from ._optimize import settings_from_config, tune
@@ -71,7 +73,7 @@ def build_report(cfg, result, converge_tol: float) -> dict:
     """Paper vs tuned gains on the held-out batch (training and ``[sim]`` horizons) and
     on the config's scenario."""
     s, model, held = result.settings, result.model, result.heldout_batch
-    theta0 = result.space.to_theta(cfg.scenario, model.controller)
+    theta0 = result.space.to_theta(result.params)
     best = result.space.arrays(result.best_theta)  # the structure of theta0: one compile
     rep = {"heldout_train_horizon": _compare(model.evaluate(theta0, held, converge_tol),
                                              model.evaluate(best, held,
@@ -80,7 +82,7 @@ def build_report(cfg, result, converge_tol: float) -> dict:
     if (long_opts.dt, long_opts.horizon) != (s.dt, s.horizon):
         lm = CostModel(cfg.scenario, result.space, long_opts, s.weights(),
                        plant=model.plant, plant_errors=model.plant_errors,
-                       controller=model.controller)
+                       controller=model.controller, params=result.params)
         rep["heldout_sim_horizon"] = _compare(lm.evaluate(theta0, held, converge_tol),
                                               lm.evaluate(best, held,
                                                           converge_tol))
@@ -133,12 +135,10 @@ def _figures(cfg, result, figdir):
     opts = dataclasses.replace(cfg.sim, save_every=10)
     sc0 = cfg.scenario
     plant = plant_from_config(cfg)  # the [plant] effects, as in training (None: exact)
-    ctl = result.model.controller
-    theta0, best = result.space.to_theta(sc0, ctl), result.space.arrays(result.best_theta)
-    sc1 = jax_tree_floats(result.space.apply(best, sc0))
-    par = lambda th, sc: result.space.params(th, sc, ctl)  # None: the paper's  # noqa: E731
-    runs = {"paper (Table 3)": simulate(sc0, opts, plant, ctl, par(theta0, sc0)),
-            "tuned": simulate(sc1, opts, plant, ctl, par(best, sc1))}
+    ctl, p0 = result.model.controller, result.params
+    p1 = floats_of(result.space.apply(result.space.arrays(result.best_theta), p0))
+    runs = {"paper (Table 3)": simulate(sc0, opts, plant, ctl, p0),
+            "tuned": simulate(sc0, opts, plant, ctl, p1)}
     eta = np.linspace(0.0, float(np.max(np.asarray(runs["tuned"].trajectory.eta))) * 1.05 + 1.0,
                       600)
     p = jax.vmap(lambda e: path_point(sc0.path, e))(jax.numpy.asarray(eta))
@@ -172,12 +172,12 @@ def _figures(cfg, result, figdir):
     fig.tight_layout()
     fig.savefig(os.path.join(figdir, "efforts.png"), dpi=120)
     plt.close(fig)
-    schedule_figures(sc0, sc1, result.space, figdir)  # k_i(u), f(u) vs the sine
+    schedule_figures(p0, p1, result.space, figdir)  # k_i(u), f(u) vs the sine
 
 
-def jax_tree_floats(sc):
-    """Scenario with concrete Python floats for its scalar leaves (validation-friendly)."""
-    return jax.tree.map(lambda a: float(a) if np.ndim(a) == 0 else a, sc)
+def floats_of(tree):
+    """``tree`` with concrete Python floats for its scalar leaves (validation-friendly)."""
+    return jax.tree.map(lambda a: float(a) if np.ndim(a) == 0 else a, tree)
 
 
 def write_outputs(out_dir, cfg, result, converge_tol=0.1, figures=True) -> dict:
@@ -187,7 +187,8 @@ def write_outputs(out_dir, cfg, result, converge_tol=0.1, figures=True) -> dict:
     if not is_writer():
         return report
     os.makedirs(out_dir, exist_ok=True)
-    secs = sections_of(result.best_values, cfg.scenario, result.space)
+    secs = sections_of(result.best_values, result.space,
+                       controller_spec(cfg["controller"]["type"]).keys, result.params)
     if "controller" in secs:  # another controller's keys load back only with its type
         secs["controller"] = {"type": cfg["controller"]["type"], **secs["controller"]}
     with open(os.path.join(out_dir, "gains.toml"), "w") as fh:
@@ -208,8 +209,8 @@ def write_outputs(out_dir, cfg, result, converge_tol=0.1, figures=True) -> dict:
     report.update(settings=result.settings.as_dict(), best_step=result.best_step,
                   steps=result.step, wall_s=result.history[-1]["wall"] if result.history
                   else 0.0, values={"paper": to_python(result.space.values(
-                      result.space.to_theta(cfg.scenario, result.model.controller),
-                      cfg.scenario)), "tuned": result.best_values})
+                      result.space.to_theta(result.params), result.params)),
+                      "tuned": result.best_values})
     with open(os.path.join(out_dir, "report.json"), "w") as fh:
         json.dump(_json_safe(report), fh, indent=2)
     if figures:

@@ -35,6 +35,7 @@ count.
 
 from __future__ import annotations
 
+import dataclasses
 from functools import lru_cache, partial
 from typing import Any, NamedTuple
 
@@ -43,9 +44,10 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import PartitionSpec as P
 
-from auvjax import (SCHEMA, STATUS, SimOptions, batch_devices, batch_jit, cast,
-                    check_controller, default_controller, fetch_batch, plant_context,
-                    plant_of_run, run_dtype, shard_runs, simulate)
+from auvjax import SCHEMA, STATUS, SimOptions, simulate
+from auvjax.batch import (batch_devices, batch_jit, cast, fetch_batch, plant_context,
+                          plant_of_run, run_dtype, shard_runs)
+from auvjax.controllers import default_controller
 
 from ._objective import check_objective, objective, run_weights
 from ._sampling import Batch, apply_draw
@@ -134,14 +136,22 @@ def _summary(t: RunTerms, w: CostWeights, bad_grad, obj) -> CostAux:
                    cvar=cv, objective=jnp.where(is_cvar, J + cv, J))
 
 
-def _run(theta, ini, veh, pl, ctx, weights, space, options, controller) -> RunTerms:
-    base, template, errors = ctx
-    sc = space.apply(theta, base)._replace(initial=ini)
-    plant = plant_of_run(template, errors, veh)
+class Context(NamedTuple):
+    """The fixed inputs of every run of a cost (cast to the runs' dtype): the scenario,
+    the controller's base parameters that θ modifies, the plant template and errors."""
+
+    scenario: Any
+    params: Any
+    template: Any
+    errors: Any
+
+
+def _run(theta, ini, veh, pl, ctx: Context, weights, space, options, controller) -> RunTerms:
+    sc = ctx.scenario._replace(initial=ini)
+    plant = plant_of_run(ctx.template, ctx.errors, veh)
     if pl is not None:  # the run's drawn current, limits, lateral thruster
         plant = apply_draw(plant, pl)
-    sol = simulate(sc, options, plant=plant, controller=controller,
-                   params=space.params(theta, sc, controller))
+    sol = simulate(sc, options, plant, controller, space.apply(theta, ctx.params))
     J, tr, ef = run_cost(sol.metrics, weights)
     m = sol.metrics
     return RunTerms(J=J, tracking=tr, effort=ef, ise_x_e=m.ise_x_e, ise_y_e=m.ise_y_e,
@@ -222,12 +232,30 @@ def _mean_grad(grads, t: RunTerms, weights, obj):
     return jax.tree.map(lambda a, b: jnp.where(is_cvar, b, a), g_mean, g_cvar), bad
 
 
+class Programs(NamedTuple):
+    """The compiled programs of one cost configuration (:func:`_programs`): per-run
+    ``terms(theta, batch, ctx, weights)``, per-run ``grads`` (with the terms) and
+    ``population(thetas, batch, ctx, weights)`` terms of P candidates."""
+
+    terms: Any
+    grads: Any
+    population: Any
+
+
+class Reductions(NamedTuple):
+    """The batch reductions of the objective on host arrays (:data:`REDUCE`)."""
+
+    value: Any
+    value_and_grad: Any
+    population_value: Any
+
+
 @lru_cache(maxsize=32)
-def _programs(space, options, controller, mode, devices: tuple):
+def _programs(space, options, controller, mode, devices: tuple) -> Programs:
     """The compiled per-run ``terms``, ``grads`` and ``population`` terms of one
     configuration, split over ``devices``: each device runs its runs and nothing else,
     no collective (as in :func:`auvjax.run_batch`). The batch reductions run after, on
-    the fetched per-run results (:data:`_REDUCE`). (A reduction over the sharded
+    the fetched per-run results (:data:`REDUCE`). (A reduction over the sharded
     results inside these programs needs an all-gather at the end of each; with 2 CPU
     devices XLA's runtime was seen to abort the default tune there, one device's
     thread never joining the rendezvous within its 40 s.)"""
@@ -244,7 +272,8 @@ def _programs(space, options, controller, mode, devices: tuple):
         rep_b = jax.tree.map(lambda a: jnp.tile(a, (P_,) + (1,) * (a.ndim - 1)), batch)
         return pop_terms(rep_t, rep_b, ctx, weights)
 
-    return batch_jit(terms), batch_jit(grads), batch_jit(population)
+    return Programs(terms=batch_jit(terms), grads=batch_jit(grads),
+                    population=batch_jit(population))
 
 
 def _value(t, weights, obj):
@@ -262,7 +291,8 @@ def _population_value(t, weights, obj):
 
 #: The batch reductions of the objective (:func:`objective_args` ``obj``, an argument:
 #: a mean and a CVaR tune share every compiled program), on host arrays.
-_REDUCE = (jax.jit(_value), jax.jit(_value_and_grad), jax.jit(_population_value))
+REDUCE = Reductions(value=jax.jit(_value), value_and_grad=jax.jit(_value_and_grad),
+                    population_value=jax.jit(_population_value))
 
 
 def _population_sharded(fn, devices: tuple):
@@ -290,11 +320,12 @@ GRADIENTS = ("forward", "reverse")
 
 
 class CostModel:
-    """J(θ) of the module docstring for one base scenario, parameter space, options.
+    """J(θ) of the module docstring for one scenario, parameter space, options.
 
     Args:
-        base: the :class:`auvjax.Scenario` whose non-tuned values are kept.
-        space: a :class:`tuning.ParamSpace`.
+        scenario: the :class:`auvjax.Scenario` of the runs (each run's start replaces
+            its ``initial``).
+        space: a :class:`tuning.ParamSpace` of the controller's parameters.
         options: :class:`auvjax.SimOptions`; ``save_every`` is forced to None.
         weights: :class:`CostWeights`.
         gradient: ``"forward"`` or ``"reverse"`` (see :data:`GRADIENTS`).
@@ -308,19 +339,20 @@ class CostModel:
         devices: the JAX devices a batch is split over (default: all of
             ``jax.devices()``; the ``auvjax`` CLI makes one per CPU core). A batch of
             ``B`` runs uses the largest number of them that divides ``B``.
-        controller: the :class:`auvjax.Controller` of every run (default: the paper's
-            in ``options.mode``), with its default parameters for the tuned scenario.
+        controller: the :class:`auvjax.Controller` of every run (default: the paper's).
+        params: its base parameters, whose tuned leaves θ replaces (default:
+            ``controller.default_params(scenario)``).
 
     The compiled programs are cached by the static ``space``, ``options``,
     ``controller``, gradient mode and devices (and ``jit`` by batch shape), so two
-    models that differ only in their scenario values, weights or objective share them.
+    models that differ only in their scenario or parameter values, weights or
+    objective share them.
     """
 
-    def __init__(self, base, space, options: SimOptions, weights: CostWeights,
+    def __init__(self, scenario, space, options: SimOptions, weights: CostWeights,
                  gradient: str = "forward", devices=None, plant=None, plant_errors=None,
-                 controller=None, objective: str = "mean", cvar_alpha: float = 0.1):
-        import dataclasses
-
+                 controller=None, params=None, objective: str = "mean",
+                 cvar_alpha: float = 0.1):
         check_objective(objective, cvar_alpha)
         self.obj = (objective, float(cvar_alpha))
         self._obj = objective_args(*self.obj)
@@ -330,19 +362,17 @@ class CostModel:
         self.devices = tuple(jax.devices() if devices is None else devices)
         if not self.devices:
             raise ValueError("CostModel: devices must not be empty")
-        self.base, self.space, self.gradient = base, space, gradient
+        self.scenario, self.space, self.gradient = scenario, space, gradient
         self.weights = CostWeights(**{k: float(w) for k, w in weights._asdict().items()})
         self.options = dataclasses.replace(options, save_every=None)
-        if controller is None:
-            controller = default_controller(self.options)
-        check_controller(controller, self.options)
-        self.controller = controller
+        self.controller = default_controller() if controller is None else controller
+        self.params = self.controller.default_params(scenario) if params is None else params
         dtype = run_dtype(options.precision)
         self.plant = plant
         self.plant_errors = {k: float(v) for k, v in (plant_errors or {}).items()}
         # every run has its own sampled vehicle; checked before tracing
         template, errors = plant_context(plant, self.plant_errors, True, options.dt, dtype)
-        self._ctx = (cast(base, dtype), template, errors)
+        self._ctx = Context(cast(scenario, dtype), cast(self.params, dtype), template, errors)
         self._weights = cast(self.weights, dtype)
 
     def _programs(self, batch: Batch, n_runs=None):
@@ -356,14 +386,14 @@ class CostModel:
         split over the devices (forward only)."""
         P_ = jax.tree.leaves(thetas)[0].shape[0]
         n = jax.tree.leaves(batch.initial)[0].shape[0]
-        t = fetch_batch(self._programs(batch, P_ * n)[2](_arrays(thetas), batch, self._ctx,
-                                                         self._weights))
+        t = fetch_batch(self._programs(batch, P_ * n).population(_arrays(thetas), batch,
+                                                                 self._ctx, self._weights))
         t = jax.tree.map(lambda a: a.reshape((P_, n) + a.shape[1:]), t)
-        return _REDUCE[2](t, self._weights, self._obj)
+        return REDUCE.population_value(t, self._weights, self._obj)
 
     def value(self, theta, batch: Batch) -> CostAux:
         """:class:`CostAux` of θ on ``batch`` (forward only)."""
-        return _REDUCE[0](fetch_batch(self.run_terms(theta, batch)), self._weights, self._obj)
+        return REDUCE.value(fetch_batch(self.run_terms(theta, batch)), self._weights, self._obj)
 
     def value_and_grad(self, theta, batch: Batch):
         """``(CostAux, ∇_θ J)`` with ∇J a dict like θ."""
@@ -371,13 +401,13 @@ class CostModel:
 
     def value_grad_terms(self, theta, batch: Batch):
         """``(CostAux, ∇_θ J, RunTerms)``: the gradient and the per-run terms."""
-        gi, t = fetch_batch(self._programs(batch)[1](_arrays(theta), batch, self._ctx,
-                                                     self._weights))
-        return _REDUCE[1](gi, t, self._weights, self._obj)
+        gi, t = fetch_batch(self._programs(batch).grads(_arrays(theta), batch, self._ctx,
+                                                         self._weights))
+        return REDUCE.value_and_grad(gi, t, self._weights, self._obj)
 
     def run_terms(self, theta, batch: Batch) -> RunTerms:
         """Per-run :class:`RunTerms` (leading axis: run), on the devices."""
-        return self._programs(batch)[0](_arrays(theta), batch, self._ctx, self._weights)
+        return self._programs(batch).terms(_arrays(theta), batch, self._ctx, self._weights)
 
     def evaluate(self, theta, batch: Batch, converge_tol: float = 0.1) -> dict:
         """A JSON-ready summary of θ on ``batch``: the penalised cost ``J``, means over
@@ -386,7 +416,7 @@ class CostModel:
         the horizon with final ``|x_e|, |y_e| < converge_tol`` [m]) and counts by status.
         """
         t = jax.tree.map(np.asarray, fetch_batch(self.run_terms(theta, batch)))
-        aux = _REDUCE[0](t, self._weights, self._obj)  # the summary of value()
+        aux = REDUCE.value(t, self._weights, self._obj)  # the summary of value()
         out = {k: float(v) for k, v in aux._asdict().items() if k != "bad_grad"}
         out["cvar_alpha"] = self.obj[1]
         conv = t.ok & (np.abs(t.final_x_e) < converge_tol) & (np.abs(t.final_y_e) < converge_tol)

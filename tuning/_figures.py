@@ -9,18 +9,20 @@ import os
 
 import jax.numpy as jnp
 import numpy as np
-from auvjax import blend_factor, scheduled_gains, shape_knots, transition_factor
+from auvjax.controllers.paper import (blend_factor, paper_params_in, scheduled_gains,
+                                      shape_knots, transition_factor)
 
 __all__ = ["schedule_figure", "transition_figure", "schedule_figures"]
 
 _UNITS = {"k0": "m", "k1": "1/s", "k2": "1/s", "k3": "1/s", "k4": "1/s", "k5": "1/s"}
 
 
-def schedule_figure(sc0, sc1, space):
-    """k_i(u) of the tuned scenario ``sc1`` for the scheduled gains of ``space``, with
-    the constants of ``sc0`` (a matplotlib Figure, no pyplot state)."""
+def schedule_figure(p0, p1, space):
+    """k_i(u) of the tuned parameters ``p1`` for the scheduled gains of ``space``, with
+    the constants of ``p0`` (a matplotlib Figure, no pyplot state)."""
     from matplotlib.figure import Figure
 
+    sc0, sc1 = paper_params_in(p0), paper_params_in(p1)
     names = space.scheduled
     sp = np.asarray(space.speeds)
     u = jnp.linspace(0.0, float(sp[-1]) + 0.5, 400)
@@ -45,11 +47,12 @@ def schedule_figure(sc0, sc1, space):
     return fig
 
 
-def transition_figure(sc0, sc1):
-    """f(u) of the tuned scenario ``sc1`` against the paper's sine (29) with the
-    thresholds and k_u of ``sc0`` (a matplotlib Figure)."""
+def transition_figure(p0, p1):
+    """f(u) of the tuned parameters ``p1`` against the paper's sine (29) with the
+    thresholds and k_u of ``p0`` (a matplotlib Figure)."""
     from matplotlib.figure import Figure
 
+    sc0, sc1 = paper_params_in(p0), paper_params_in(p1)
     tr0, tr1 = sc0.transition, sc1.transition
     hi = 1.3 * max(float(tr0.u2), float(tr1.u2))
     u = jnp.linspace(0.02, hi, 500)
@@ -70,15 +73,16 @@ def transition_figure(sc0, sc1):
     return fig
 
 
-def schedule_figures(sc0, sc1, space, figdir) -> list:
+def schedule_figures(p0, p1, space, figdir) -> list:
     """Write ``schedule.png`` (if gains were scheduled) and ``transition.png`` (if the
-    shape or u1, u2 were tuned) to ``figdir``; returns the paths written."""
+    shape or the paper's u1, u2 were tuned) to ``figdir``; returns the paths written."""
     out = []
     if space.scheduled:
         out.append(os.path.join(figdir, "schedule.png"))
-        schedule_figure(sc0, sc1, space).savefig(out[-1], dpi=120)
-    if space.shape_knots or "u1" in space.names or "u2" in space.names:
-        if not space.generic:
-            out.append(os.path.join(figdir, "transition.png"))
-            transition_figure(sc0, sc1).savefig(out[-1], dpi=120)
+        schedule_figure(p0, p1, space).savefig(out[-1], dpi=120)
+    pre = space.prefix
+    if pre is not None and any(e.path in (f"{pre}transition.u1", f"{pre}transition.u2",
+                                          f"{pre}transition.shape") for e in space.entries):
+        out.append(os.path.join(figdir, "transition.png"))
+        transition_figure(p0, p1).savefig(out[-1], dpi=120)
     return out

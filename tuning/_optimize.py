@@ -21,32 +21,31 @@ The loss, the held-out score and the selection use the ``[tuning] objective`` (t
 mean J, or J + CVaR; :mod:`tuning._objective`); minibatches and the held-out batch
 draw plants as well as starts (:mod:`tuning._sampling`). ``method = "cmaes"`` or
 ``"random"`` replaces steps 2 (no gradient) by a population scored on the same
-minibatch, with the same rules otherwise (:mod:`tuning._search`).
+minibatch, with the same rules otherwise (:mod:`tuning._search`); both run the same
+loop (:mod:`tuning._loop`).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import os
-import time
-from typing import Any, Optional
+from typing import Any, NamedTuple, Optional
 
 import jax
 import numpy as np
 import optax
 
-from auvjax import (SCHEMA, ConfigError, PaperController, SimOptions, check_options,
-                    controller_from_config, first_difference, is_writer, plant_errors,
-                    plant_from_config)
+from auvjax import SCHEMA, ConfigError, MonteCarlo, SimOptions
+from auvjax.batch import first_difference
+from auvjax.config import controller_spec, plant_errors, plant_from_config
 
-from ._checkpoint import load_state, save_state
 from ._cost import GRADIENTS, CostModel, CostWeights
+from ._loop import Outcome, checkpoint, drive, initial_state, restore
 from ._objective import check_objective
-from ._search import check_method, heldout_best, search
-from ._params import TUNABLE, ParamSpace, build_space, controller_names, parse_tune, to_python
+from ._params import ParamSpace, build_space, parse_tune, sections_of, to_python
 from ._sampling import batch_sampler, sample_batch
+from ._search import check_method, search
 
 __all__ = ["TuneSettings", "settings_from_config", "TuneResult", "tune"]
 
@@ -91,9 +90,10 @@ class TuneSettings:
     transition_shape: str = "sine"
     shape_knots: int = 8
 
-    def space(self, sc, controller=None, mc=None) -> ParamSpace:
-        """The :class:`tuning.ParamSpace` of these settings for base scenario ``sc``."""
-        return build_space(self.tune, sc, controller=controller, mc=mc,
+    def space(self, params, controller=None, scenario=None, mc=None) -> ParamSpace:
+        """The :class:`tuning.ParamSpace` of these settings for the base parameters
+        ``params`` of ``controller`` (``scenario``, ``mc``: the schedule's speeds)."""
+        return build_space(self.tune, params, controller, scenario=scenario, mc=mc,
                            schedule=self.schedule, knots=self.knots,
                            schedule_gains=self.schedule_gains,
                            transition_shape=self.transition_shape,
@@ -104,7 +104,7 @@ class TuneSettings:
 
     def sim_options(self, sim: SimOptions) -> SimOptions:
         """Training-run options: ``[tuning]`` dt/horizon/precision; everything else
-        (mode, max_error, derivatives, ...) from ``[sim]``."""
+        (max_error) from ``[sim]``."""
         return dataclasses.replace(sim, dt=self.dt, horizon=self.horizon, save_every=None,
                                    precision=self.precision,
                                    checkpoint=self.remat and self.gradient == "reverse")
@@ -146,12 +146,12 @@ def settings_from_config(cfg, steps=None, batch=None, seed=None, tune=None,
     if t["gradient"] not in GRADIENTS:
         raise ConfigError(f"tuning.gradient must be one of {', '.join(GRADIENTS)}; "
                           f"got {t['gradient']!r}")
-    ctl = controller_from_config(cfg)
-    valid = controller_names(ctl, cfg.scenario)
-    if valid != TUNABLE and t["tune"] == SCHEMA["tuning"]["tune"][0]:
-        t["tune"] = ",".join(valid)  # another controller: by default all its float params
+    spec = controller_spec(cfg["controller"]["type"])
+    if spec.own_keys and t["tune"] == SCHEMA["tuning"]["tune"][0]:
+        # a controller with parameters of its own: by default those
+        t["tune"] = ",".join(spec.path_of(f"controller.{k}") for k in spec.own_keys)
     try:
-        names = parse_tune(t["tune"], valid)
+        names = tuple(n for n, _ in parse_tune(t["tune"], cfg.params))
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
     s = TuneSettings(
@@ -172,13 +172,16 @@ def settings_from_config(cfg, steps=None, batch=None, seed=None, tune=None,
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
     check_method(s.method, s.popsize, s.sigma)
-    try:  # schedule / shape keys, before any work
-        s.space(cfg.scenario, ctl, cfg.sections.get("montecarlo"))
+    try:  # schedule / shape keys, and a configuration key for every tuned leaf
+        space = s.space(cfg.params, cfg.controller, cfg.scenario,
+                        MonteCarlo.from_section(cfg.sections.get("montecarlo")))
+        sections_of(space.values(space.to_theta(cfg.params), cfg.params), space, spec.keys,
+                    cfg.params)
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
 
     try:
-        check_options(dataclasses.replace(s.sim_options(cfg.sim), precision=None))
+        dataclasses.replace(s.sim_options(cfg.sim), precision=None).n_steps  # checks them
     except ValueError as exc:
         raise ConfigError(str(exc).replace("sim.", "tuning.")) from None
     return s
@@ -195,13 +198,17 @@ class TuneResult:
     """Outcome of :func:`tune`.
 
     Attributes:
+        settings: the :class:`TuneSettings`; space: the :class:`tuning.ParamSpace`.
         theta / best_theta: final and best held-out log-parameters (dicts of floats).
         values / best_values: the physical values of those.
-        baseline: held-out :class:`CostAux` of the starting (paper) gains, as a dict.
+        baseline: held-out :class:`CostAux` of the starting parameters, as a dict.
         best_heldout: held-out cost of ``best_theta``; ``best_step`` its step.
         history: one dict per step (``step, loss, tracking, effort, diverged, grad_norm,
             heldout, heldout_diverged, wall``); ``heldout`` is NaN between evaluations.
         step: steps done; ``finished``: ``step == steps``.
+        model: the :class:`tuning.CostModel`; heldout_batch: the held-out
+            :class:`tuning.Batch`; scenario: the runs' scenario; params: the starting
+            parameters of the controller (``model.controller``).
     """
 
     settings: TuneSettings
@@ -219,10 +226,18 @@ class TuneResult:
     model: Any = None
     heldout_batch: Any = None
     scenario: Any = None
+    params: Any = None
 
 
-def _aux_dict(aux) -> dict:
-    return {k: float(v) for k, v in aux._asdict().items()}
+class _Setup(NamedTuple):
+    """What a tuning run is made of, built once before the loop (:func:`_setup`)."""
+
+    space: ParamSpace
+    model: CostModel
+    heldout: Any
+    draw: Any
+    theta0: dict
+    key: Any
 
 
 def _fingerprint(s: TuneSettings, cfg, controller=None) -> dict:
@@ -233,34 +248,12 @@ def _fingerprint(s: TuneSettings, cfg, controller=None) -> dict:
     return fp
 
 
-_save, _load = save_state, load_state  # the checkpoint file (tuning._checkpoint)
-
-
-def tune(cfg, settings: TuneSettings, out_dir: Optional[str] = None, resume: bool = False,
-         stop_after: Optional[int] = None, progress: bool = True,
-         controller=None) -> TuneResult:
-    """Run (or resume) the tuning loop of the module docstring.
-
-    Args:
-        cfg: a :class:`auvjax.Config` (scenario, ``[montecarlo]``, ``[sim]`` mode).
-        settings: :class:`TuneSettings`.
-        out_dir: directory for ``checkpoint/state.npz`` (None: no checkpoints).
-        resume: continue from the checkpoint in ``out_dir``.
-        stop_after: stop after this many steps of *this* call (checkpoint written),
-            as if interrupted; ``None`` runs to ``settings.steps``.
-        progress: show a tqdm bar (loss, held-out loss, gradient norm).
-        controller: the :class:`auvjax.Controller` of the runs (default: the configured
-            one, :func:`auvjax.controller_from_config`; for the paper's, in ``[sim]
-            mode``, the tuned names set the scenario values its default parameters read;
-            for another, they are fields of its parameters).
-    """
-    s = settings
-    if controller is None:  # the configured controller ([controller] type), if not the paper's
-        configured = controller_from_config(cfg)
-        controller = None if isinstance(configured, PaperController) else configured
+def _checkpoint_path(out_dir, resume: bool, fp: dict):
+    """The checkpoint file of ``out_dir`` (None: no checkpoints); a resume without a
+    checkpoint or with other settings, or a new run over a checkpoint, is refused
+    before any work."""
     ckpt = os.path.join(out_dir, CHECKPOINT) if out_dir else None
-    fp = _fingerprint(s, cfg, controller)
-    if resume:  # refuse before any work
+    if resume:
         if not ckpt or not os.path.exists(ckpt):
             raise ValueError(f"--resume: no checkpoint at {ckpt!r}")
         with np.load(ckpt, allow_pickle=False) as z:
@@ -272,100 +265,98 @@ def tune(cfg, settings: TuneSettings, out_dir: Optional[str] = None, resume: boo
     elif ckpt and os.path.exists(ckpt):
         raise ValueError(f"{out_dir!r} already holds a checkpoint; pass --resume to "
                          "continue it, or choose another --out")
+    return ckpt
+
+
+def _setup(cfg, s: TuneSettings, controller, params) -> _Setup:
+    """The parameter space, the cost, the held-out batch and the minibatch sampler."""
     sc = cfg.scenario
-    mc = cfg.sections.get("montecarlo")
-    space = s.space(sc, controller, mc)
-    opts = s.sim_options(cfg.sim)
-    plant, errors = plant_from_config(cfg), plant_errors(cfg)
-    model = CostModel(sc, space, opts, s.weights(), gradient=s.gradient, plant=plant,
-                      plant_errors=errors, controller=controller, objective=s.objective,
-                      cvar_alpha=s.cvar_alpha)
-    tx = make_optimizer(s)
-    theta0 = space.to_theta(sc, model.controller)
-    opt0 = tx.init(theta0)
+    mc = MonteCarlo.from_section(cfg.sections.get("montecarlo"))
+    space = s.space(params, controller, sc, mc)
+    plant = plant_from_config(cfg)
+    model = CostModel(sc, space, s.sim_options(cfg.sim), s.weights(), gradient=s.gradient,
+                      plant=plant, plant_errors=plant_errors(cfg), controller=controller,
+                      params=params, objective=s.objective, cvar_alpha=s.cvar_alpha)
     k_held, k_train = jax.random.split(jax.random.key(s.seed))
     # fresh starts and fresh plants (the [montecarlo] plant spreads) in both
-    heldout = sample_batch(k_held, s.heldout, sc, mc, plant)
-    draw = batch_sampler(s.batch, sc, mc, plant)
-    to_f = to_python  # floats, and lists for schedules and shape
-    vals = lambda th: to_python(space.values(th, sc))
-    if s.method != "adam":  # CMA-ES / random search (tuning._search), same loop rules
-        base = None if resume else _aux_dict(model.value(theta0, heldout))
-        theta, best_theta, best_J, best_step, history, step, baseline = search(
-            model, s, space, heldout, draw, theta0, base, ckpt=ckpt, fp=fp, resume=resume,
-            stop_after=stop_after, progress=progress)
-        return TuneResult(s, space, to_f(theta), to_f(best_theta), vals(theta),
-                          vals(best_theta), baseline, best_J, best_step, history, step,
-                          step == s.steps, model, heldout, sc)
+    return _Setup(space=space, model=model, heldout=sample_batch(k_held, s.heldout, sc, mc, plant),
+                  draw=batch_sampler(s.batch, sc, mc, plant), theta0=space.to_theta(params),
+                  key=k_train)
+
+
+def _adam(st: _Setup, s: TuneSettings, *, ckpt, fp, resume, stop_after, progress) -> Outcome:
+    """The Adam loop of the module docstring (steps 1-4)."""
+    model, tx = st.model, make_optimizer(s)
+    opt = {"state": tx.init(st.theta0)}
 
     @jax.jit
     def update(theta, opt_state, g):
         upd, opt_state = tx.update(g, opt_state, theta)
         return optax.apply_updates(theta, upd), opt_state
 
-    template = (theta0, opt0, theta0)
     if resume:
-        (theta, opt_state, best_theta), key, meta = _load(ckpt, template)
-        step, history = meta["step"], meta["history"]
-        baseline, best_J, best_step = meta["baseline"], meta["best_heldout"], meta["best_step"]
-        history = [{k: (math.nan if v is None else v) for k, v in h.items()} for h in history]
+        (theta, opt["state"], best), state, _ = restore(ckpt, (st.theta0, opt["state"],
+                                                               st.theta0))
+        state = state._replace(theta=theta, best_theta=best)
     else:
-        theta, opt_state, best_theta, key = theta0, opt0, theta0, k_train
-        step, history, best_step = 0, [], 0
-        baseline = _aux_dict(model.value(theta0, heldout))
-        best_J = baseline["objective"]  # J itself for objective = "mean"
+        baseline = {k: float(v) for k, v in model.value(st.theta0, st.heldout)._asdict().items()}
+        state = initial_state(st.theta0, st.key, baseline)
 
-    def save():
-        if ckpt is None or not is_writer():  # several processes: process 0 writes
-            return
-        meta = dict(step=step, history=[{k: (None if isinstance(v, float) and math.isnan(v)
-                                             else v) for k, v in h.items()} for h in history],
-                    baseline=baseline, best_heldout=best_J, best_step=best_step,
-                    fingerprint=fp)
-        _save(ckpt, (theta, opt_state, best_theta), key, meta)
+    def advance(theta, batch, sub):
+        aux, g = model.value_and_grad(theta, batch)
+        theta_next, opt_next = update(theta, opt["state"], g)
+        row = dict(loss=float(aux.objective), tracking=float(aux.tracking),
+                   effort=float(aux.effort), diverged=float(aux.diverged),
+                   bad_grad=int(aux.bad_grad), grad_norm=float(optax.tree.norm(g)))
+        return theta_next, row, lambda: opt.update(state=opt_next)
 
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
+    def save(state_):
+        checkpoint(ckpt, state_, fp, (state_.theta, opt["state"], state_.best_theta))
 
-        bar = tqdm(total=s.steps, initial=step, desc="tune", unit="step", dynamic_ncols=True)
-    t0 = time.perf_counter() - (history[-1]["wall"] if history else 0.0)
-    done_here = 0
-    try:
-        while step < s.steps and (stop_after is None or done_here < stop_after):
-            key_next, sub = jax.random.split(key)
-            batch = draw(sub)
-            aux, g = model.value_and_grad(theta, batch)
-            gnorm = float(optax.tree.norm(g))
-            theta_next, opt_next = update(theta, opt_state, g)
-            rec = dict(step=step + 1, loss=float(aux.objective), tracking=float(aux.tracking),
-                       effort=float(aux.effort), diverged=float(aux.diverged),
-                       bad_grad=int(aux.bad_grad), grad_norm=gnorm, heldout=math.nan,
-                       heldout_diverged=math.nan)
-            new_best = heldout_best(model, s, heldout, theta_next, step + 1, rec, best_J,
-                                    baseline)
-            rec["wall"] = time.perf_counter() - t0
-            # commit the step (nothing above changed the state)
-            theta, opt_state, key, step = theta_next, opt_next, key_next, step + 1
-            history.append(rec)
-            if new_best:
-                best_theta, best_J, best_step = new_best
-            done_here += 1
-            if step % s.checkpoint_every == 0 or step == s.steps:
-                save()
-            if bar is not None:
-                last_h = next((r["heldout"] for r in reversed(history)
-                               if not math.isnan(r["heldout"])), math.nan)
-                bar.set_postfix(loss=f"{rec['loss']:.4g}", heldout=f"{last_h:.4g}",
-                                gnorm=f"{gnorm:.3g}", refresh=False)
-                bar.update(1)
-    except KeyboardInterrupt:
-        save()
-        raise
-    finally:
-        if bar is not None:
-            bar.close()
-    save()
-    return TuneResult(s, space, to_f(theta), to_f(best_theta), vals(theta), vals(best_theta),
-                      baseline, best_J, best_step, history, step, step == s.steps, model,
-                      heldout, sc)
+    return drive(model, s, st.heldout, st.draw, state, advance, save, stop_after=stop_after,
+                 progress=progress)
+
+
+def tune(cfg, settings: TuneSettings, out_dir: Optional[str] = None, resume: bool = False,
+         stop_after: Optional[int] = None, progress: bool = True,
+         controller=None, params=None) -> TuneResult:
+    """Run (or resume) the tuning loop of the module docstring.
+
+    Args:
+        cfg: a :class:`auvjax.Config` (scenario, ``[montecarlo]``, ``[plant]``, the
+            controller and its parameters).
+        settings: :class:`TuneSettings`.
+        out_dir: directory for ``checkpoint/state.npz`` (None: no checkpoints).
+        resume: continue from the checkpoint in ``out_dir``.
+        stop_after: stop after this many steps of *this* call (checkpoint written),
+            as if interrupted; ``None`` runs to ``settings.steps``.
+        progress: show a tqdm bar (loss, held-out loss, gradient norm).
+        controller, params: the :class:`auvjax.Controller` of the runs and its starting
+            parameters (default: the configured ones, ``cfg.controller`` and
+            ``cfg.params``; a controller without ``params``: its defaults). The tuned
+            names are leaves of the parameters (:mod:`tuning._params`).
+    """
+    s = settings
+    explicit = controller
+    if controller is None:
+        controller, params = cfg.controller, cfg.params if params is None else params
+    elif params is None:
+        params = controller.default_params(cfg.scenario)
+    fp = _fingerprint(s, cfg, explicit)
+    ckpt = _checkpoint_path(out_dir, resume, fp)  # refused before any work
+    st = _setup(cfg, s, controller, params)
+    if s.method == "adam":
+        out = _adam(st, s, ckpt=ckpt, fp=fp, resume=resume, stop_after=stop_after,
+                    progress=progress)
+    else:  # CMA-ES / random search (tuning._search), same loop
+        base = None if resume else {k: float(v) for k, v in
+                                    st.model.value(st.theta0, st.heldout)._asdict().items()}
+        out = search(st.model, s, st.heldout, st.draw, st.theta0, base, ckpt=ckpt, fp=fp,
+                     resume=resume, stop_after=stop_after, progress=progress)
+    vals = lambda th: to_python(st.space.values(th, params))  # noqa: E731
+    return TuneResult(settings=s, space=st.space, theta=to_python(out.theta),
+                      best_theta=to_python(out.best_theta), values=vals(out.theta),
+                      best_values=vals(out.best_theta), baseline=out.baseline,
+                      best_heldout=out.best_J, best_step=out.best_step, history=out.history,
+                      step=out.step, finished=out.step == s.steps, model=st.model,
+                      heldout_batch=st.heldout, scenario=cfg.scenario, params=params)

@@ -32,7 +32,8 @@ from typing import Any, NamedTuple, Optional
 import jax
 import jax.numpy as jnp
 
-from auvjax import ConfigError, RealisticPlant, check_montecarlo, run_dtype, sample_runs
+from auvjax import ConfigError, MonteCarlo, RealisticPlant, sample_runs
+from auvjax.batch import run_dtype
 
 __all__ = ["Batch", "PlantDraw", "PLANT_SPREADS", "sample_batch", "batch_sampler",
            "check_plant_spreads", "apply_draw"]
@@ -66,13 +67,13 @@ class PlantDraw(NamedTuple):
     eta_min: Any
 
 
-def check_plant_spreads(mc: dict, plant) -> dict:
-    """``{key: spread}`` of the non-zero plant spreads of a validated ``[montecarlo]``
-    section ``mc``, checked against the ``[plant]`` template ``plant`` (``None``: every
+def check_plant_spreads(mc: MonteCarlo, plant) -> dict:
+    """``{key: spread}`` of the non-zero plant spreads of the :class:`auvjax.MonteCarlo`
+    spec ``mc``, checked against the ``[plant]`` template ``plant`` (``None``: every
     effect off). Raises :class:`auvjax.ConfigError` naming ``montecarlo.<key>`` for a
     spread out of range, or one with nothing to spread (e.g. ``rel_tau_max`` with no
     thrust limit), before any tracing."""
-    spreads = {k: float(mc.get(k, 0.0)) for k in PLANT_SPREADS}
+    spreads = {k: float(getattr(mc, k)) for k in PLANT_SPREADS}
     ranges = {"rel_current_speed": (1.0, "[0, 1]"),
               "current_direction_spread": (math.pi, "[0, pi]")}
     for k, v in spreads.items():
@@ -133,12 +134,13 @@ def apply_draw(plant: RealisticPlant, d: Optional[PlantDraw]):
         lateral=plant.lateral._replace(u_half=d.u_half, eta_min=d.eta_min))
 
 
-def sample_batch(key, n: int, scenario, mc: dict | None, plant=None) -> Batch:
-    """Draw ``n`` runs from the ``[montecarlo]`` section ``mc`` around ``scenario``
+def sample_batch(key, n: int, scenario, mc: MonteCarlo | None = None, plant=None) -> Batch:
+    """Draw ``n`` runs from the :class:`auvjax.MonteCarlo` spec ``mc`` around ``scenario``
     (start offset, heading, u0 and Table 1 perturbations of the plant) and, where ``mc``
     spreads them, the effects of the ``[plant]`` template ``plant`` (module docstring;
     ``plant=None`` or no spread: ``Batch.plant`` is ``None``)."""
-    spreads = check_plant_spreads(check_montecarlo(mc, scenario.vehicle), plant)
+    mc = MonteCarlo() if mc is None else mc
+    spreads = check_plant_spreads(mc, plant)
     ini, veh = sample_runs(key, n, scenario, mc)
     if not spreads:
         return Batch(ini, veh)
@@ -147,8 +149,9 @@ def sample_batch(key, n: int, scenario, mc: dict | None, plant=None) -> Batch:
     return Batch(ini, veh, _draw_plants(key, n, plant, spreads, run_dtype(None)))
 
 
-def batch_sampler(n: int, scenario, mc: dict | None, plant=None):
+def batch_sampler(n: int, scenario, mc: MonteCarlo | None = None, plant=None):
     """``key -> Batch`` of ``n`` runs, jitted once (``sample_batch`` retraces per call)."""
-    mc = check_montecarlo(mc, scenario.vehicle)  # validate before tracing
+    mc = MonteCarlo() if mc is None else mc
+    mc.check_vehicle(scenario.vehicle)  # validate before tracing
     check_plant_spreads(mc, plant)
     return jax.jit(lambda key: sample_batch(key, n, scenario, mc, plant))

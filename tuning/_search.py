@@ -24,7 +24,7 @@ Each iteration ``k = 1..steps``:
    result.
 
 History rows have Adam's columns; ``loss`` is the objective of the best candidate of the
-iteration, ``grad_norm`` is NaN (no gradient).
+iteration, ``grad_norm`` is NaN (no gradient). The loop itself is :func:`tuning._loop.drive`.
 """
 
 from __future__ import annotations
@@ -32,7 +32,6 @@ from __future__ import annotations
 import contextlib
 import math
 import pickle
-import time
 
 import jax
 import jax.numpy as jnp
@@ -41,31 +40,17 @@ from jax.flatten_util import ravel_pytree
 
 from auvjax import ConfigError
 
-from ._checkpoint import load_state, save_state
+from ._loop import Outcome, checkpoint, drive, initial_state, restore
 
 try:  # optional: the `cmaes` extra
     import cma
 except ImportError:  # pragma: no cover - depends on the environment
     cma = None
 
-__all__ = ["METHODS", "check_method", "heldout_best", "search"]
+__all__ = ["METHODS", "check_method", "search"]
 
 #: ``[tuning] method`` values.
 METHODS = ("adam", "cmaes", "random")
-
-
-def heldout_best(model, s, heldout, theta, step: int, rec: dict, best_J: float, baseline):
-    """The held-out evaluation after ``step`` (every ``s.eval_every`` steps and at the
-    last), shared by every method: fills ``rec["heldout"]``, ``rec["heldout_diverged"]``
-    and returns ``(theta, J, step)`` if ``theta`` is the new best (a lower held-out
-    objective, diverging no more than the paper's gains), else ``None``."""
-    if step % s.eval_every and step != s.steps:
-        return None
-    h = model.value(theta, heldout)
-    rec["heldout"], rec["heldout_diverged"] = float(h.objective), float(h.diverged)
-    if float(h.objective) < best_J and float(h.diverged) <= baseline["diverged"]:
-        return (theta, float(h.objective), step)
-    return None
 
 
 def check_method(method: str, popsize: int, sigma: float) -> None:
@@ -137,77 +122,36 @@ class _Random:
         self.x = np.frombuffer(a.tobytes(), np.float64).copy()
 
 
-def search(model, s, space, heldout, draw, theta0, baseline, *, ckpt, fp, resume,
-           stop_after, progress):
-    """The loop of the module docstring. Returns ``(theta, best_theta, best_J,
-    best_step, history, step, baseline)`` (θ as dicts of float64 arrays)."""
+def search(model, s, heldout, draw, theta0, baseline, *, ckpt, fp, resume, stop_after,
+           progress) -> Outcome:
+    """The loop of the module docstring from θ0 (``baseline``: θ0's held-out summary,
+    None on a resume). Returns the loop's final :class:`tuning._loop.LoopState`
+    (θ as dicts of float64 arrays)."""
     # θ is a dict of scalars and vectors (schedules, shape): search on its flat vector
     x0, unravel = ravel_pytree(jax.tree.map(jnp.asarray, theta0))
     x0 = np.asarray(x0, np.float64)
     to_th = lambda x: jax.tree.map(np.asarray, unravel(jnp.asarray(x)))  # noqa: E731
-    d = x0.size
     opt = (_CMA if s.method == "cmaes" else _Random)(x0, s)
-    template = (theta0, theta0)
-    k_held, k_train = jax.random.split(jax.random.key(s.seed))
     if resume:
-        (theta, best_theta), key, meta, ext = load_state(ckpt, template, ("method",))
+        (theta, best_theta), state, ext = restore(ckpt, (theta0, theta0), ("method",))
         opt.loads(ext["method"])
-        step, history = meta["step"], meta["history"]
-        baseline, best_J, best_step = meta["baseline"], meta["best_heldout"], meta["best_step"]
-        history = [{k: (math.nan if v is None else v) for k, v in h.items()} for h in history]
+        state = state._replace(theta=theta, best_theta=best_theta)
     else:
-        theta, best_theta, key = theta0, theta0, k_train
-        step, history, best_step = 0, [], 0
-        best_J = baseline["objective"]
+        state = initial_state(theta0, jax.random.split(jax.random.key(s.seed))[1], baseline)
 
-    def save():
-        if ckpt is None:
-            return
-        meta = dict(step=step, history=[{k: (None if isinstance(v, float) and math.isnan(v)
-                                             else v) for k, v in h.items()} for h in history],
-                    baseline=baseline, best_heldout=best_J, best_step=best_step,
-                    fingerprint=fp)
-        save_state(ckpt, (theta, best_theta), key, meta, {"method": opt.dumps()})
+    def advance(theta, batch, sub):
+        X = opt.ask(sub, x0.size)
+        aux = model.population_value(jax.vmap(unravel)(jnp.asarray(X)), batch)
+        F = np.asarray(aux.objective, float)
+        i = int(np.argmin(F))
+        opt.tell(X, F)
+        row = dict(loss=float(F[i]), tracking=float(aux.tracking[i]),
+                   effort=float(aux.effort[i]), diverged=float(aux.diverged[i]), bad_grad=0,
+                   grad_norm=math.nan)
+        return to_th(opt.x), row, lambda: None
 
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
+    def save(st):
+        checkpoint(ckpt, st, fp, (st.theta, st.best_theta), {"method": opt.dumps()})
 
-        bar = tqdm(total=s.steps, initial=step, desc=s.method, unit="it", dynamic_ncols=True)
-    t0 = time.perf_counter() - (history[-1]["wall"] if history else 0.0)
-    done_here = 0
-    try:
-        while step < s.steps and (stop_after is None or done_here < stop_after):
-            key_next, sub = jax.random.split(key)
-            batch = draw(sub)
-            X = opt.ask(sub, d)
-            aux = model.population_value(jax.vmap(unravel)(jnp.asarray(X)), batch)
-            F = np.asarray(aux.objective, float)
-            i = int(np.argmin(F))
-            opt.tell(X, F)
-            theta_next = to_th(opt.x)
-            rec = dict(step=step + 1, loss=float(F[i]), tracking=float(aux.tracking[i]),
-                       effort=float(aux.effort[i]), diverged=float(aux.diverged[i]),
-                       bad_grad=0, grad_norm=math.nan, heldout=math.nan,
-                       heldout_diverged=math.nan)
-            new_best = heldout_best(model, s, heldout, theta_next, step + 1, rec, best_J,
-                                    baseline)
-            rec["wall"] = time.perf_counter() - t0
-            theta, key, step = theta_next, key_next, step + 1
-            history.append(rec)
-            if new_best:
-                best_theta, best_J, best_step = new_best
-            done_here += 1
-            if step % s.checkpoint_every == 0 or step == s.steps:
-                save()
-            if bar is not None:
-                bar.set_postfix(loss=f"{rec['loss']:.4g}", refresh=False)
-                bar.update(1)
-    except KeyboardInterrupt:
-        save()
-        raise
-    finally:
-        if bar is not None:
-            bar.close()
-    save()
-    return theta, best_theta, best_J, best_step, history, step, baseline
+    return drive(model, s, heldout, draw, state, advance, save, stop_after=stop_after,
+                 progress=progress, desc=s.method, unit="it")

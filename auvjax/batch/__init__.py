@@ -1,20 +1,26 @@
-"""Batches of independent runs (Monte Carlo): sampling, devices, running, statistics."""
+"""Batches of independent runs (Monte Carlo): the typed specification and sampling, the
+plant of each run, devices, running, resumable chunks, statistics."""
 
+from .._options import cast as cast
+from .._options import run_dtype as run_dtype
 from .chunks import ChunkStore as ChunkStore
 from .chunks import first_difference as first_difference
 from .devices import DEFAULT_MAX_CHUNK as DEFAULT_MAX_CHUNK
+from .devices import batch_devices as batch_devices
 from .devices import batch_jit as batch_jit
 from .devices import cpu_vector_width as cpu_vector_width
-from .devices import batch_devices as batch_devices
 from .devices import default_cpu_devices as default_cpu_devices
 from .devices import fetch_batch as fetch_batch
 from .devices import init_distributed as init_distributed
 from .devices import is_writer as is_writer
 from .devices import set_cpu_devices as set_cpu_devices
 from .devices import shard_runs as shard_runs
+from .plants import plant_context as plant_context
+from .plants import plant_of_run as plant_of_run
 from .run import BatchResult as BatchResult
+from .run import RunOutcome as RunOutcome
 from .run import batch_trajectories as batch_trajectories
 from .run import run_batch as run_batch
-from .sampling import check_montecarlo as check_montecarlo
+from .sampling import MonteCarlo as MonteCarlo
 from .sampling import sample_runs as sample_runs
-from .stats import summarize as summarize
+from .stats import summarize_batch as summarize_batch

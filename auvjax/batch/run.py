@@ -20,7 +20,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from functools import lru_cache
-from typing import NamedTuple, Optional, Sequence
+from typing import Any, NamedTuple, Optional, Sequence
 
 import jax
 import jax.numpy as jnp
@@ -29,15 +29,16 @@ from jax.sharding import NamedSharding, PartitionSpec as P
 from tqdm.auto import tqdm
 
 from .._checks import check_scenario
+from .._guidance import FrenetErrors
 from .._options import SimOptions, cast, check_options, run_dtype
 from .._scenario import Scenario
-from .._simulate import check_controller, default_controller, simulate
+from .._simulate import Metrics, check_controller, simulate
 from .._state import State
 from .._status import DIVERGED, MC_STATUS, NOT_CONVERGED, REASONS
 from .._vehicle import VehicleParams
 from ..plants.realistic import RealisticPlant
-from ..plants.runs import plant_context, plant_of_run
 from .devices import auto_chunk, batch_jit, fetch_batch, put_batch, resolve_devices, shard_runs
+from .plants import plant_context, plant_of_run
 
 __all__ = ["BatchResult", "run_batch", "batch_trajectories"]
 
@@ -52,7 +53,8 @@ class BatchResult(NamedTuple):
             ``V2_0``, ``max_dtau_v`` [N/s], ``t_settle`` [s]), ``effort`` (the sum of the
             three efforts), the final errors ``final_x_e, final_y_e`` [m],
             ``final_psi_e`` [rad] and ``t_end`` [s]. A diverged run's values stop at its
-            last valid step (finite, but not comparable: :func:`summarize` skips them).
+            last valid step (finite, but not comparable: :func:`auvjax.summarize_batch`
+            skips them).
         status: ``(n,)`` int codes into :data:`MC_STATUS`.
         final: the last valid :class:`auvjax.State` of each run.
         info: ``dict`` with ``n_steps, dt, horizon, precision, plant, devices,
@@ -101,13 +103,33 @@ class BatchResult(NamedTuple):
 _ZERO_STATE = State(**{k: 0.0 for k in State._fields})
 
 
-def _controller(controller, opts):
-    """The batch's controller (default: the paper's in ``opts.mode``), checked as
-    :func:`auvjax.simulate` checks it, before tracing."""
-    if controller is None:
-        return default_controller(opts)
-    check_controller(controller, opts)
-    return controller
+class RunOutcome(NamedTuple):
+    """What one run of a batch returns (leading axis: run, once batched)."""
+
+    status: Any
+    t_end: Any
+    metrics: Metrics
+    final_errors: FrenetErrors
+    final: State
+
+
+class _Plan(NamedTuple):
+    """The checked inputs of a batch (:func:`_plan`)."""
+
+    n: int
+    n_steps: int
+    opts: SimOptions
+    dtype: Any
+    controller: Any
+    params: Any
+    plant_ctx: Any
+    devices: tuple
+    chunk: int
+    n_chunks: int
+
+    def size(self, i: int) -> int:
+        """The number of real (not padded) runs of chunk ``i``."""
+        return min((i + 1) * self.chunk, self.n) - i * self.chunk
 
 
 def _plant_kind(plant) -> str:
@@ -117,42 +139,130 @@ def _plant_kind(plant) -> str:
     return "realistic" if isinstance(plant, RealisticPlant) else type(plant).__name__
 
 
-def _one_run(sc, ini, veh, opts, controller, template=None, errors=None):
-    sc = sc._replace(initial=ini)
-    sol = simulate(sc, opts, plant_of_run(template, errors, veh), controller)
-    e = sol.final_errors
-    return sol.status, sol.t_end, sol.metrics, (e.x_e, e.y_e, e.psi_e), sol.final
+def _one_run(sc, params, ini, veh, opts, controller, template=None, errors=None) -> RunOutcome:
+    sol = simulate(sc._replace(initial=ini), opts, plant_of_run(template, errors, veh),
+                   controller, params)
+    return RunOutcome(sol.status, sol.t_end, sol.metrics, sol.final_errors, sol.final)
 
 
 @lru_cache(maxsize=16)
 def _batch_program(opts: SimOptions, controller, devices: tuple, with_vehicle: bool):
-    """``fn(sc, plant_ctx, initial[, vehicle])``; ``plant_ctx = (template, errors)``,
-    replicated (``(None, None)``: exact model)."""
+    """``fn(sc, params, plant_ctx, initial[, vehicle])``; ``plant_ctx = (template,
+    errors)``, replicated (``(None, None)``: exact model)."""
     if with_vehicle:
-        body = jax.vmap(lambda sc, pc, ini, veh: _one_run(sc, ini, veh, opts, controller, *pc),
-                        in_axes=(None, None, 0, 0))
-        specs = (P(), P(), P("batch"), P("batch"))
+        body = jax.vmap(lambda sc, pa, pc, ini, veh: _one_run(sc, pa, ini, veh, opts,
+                                                               controller, *pc),
+                        in_axes=(None, None, None, 0, 0))
+        specs = (P(), P(), P(), P("batch"), P("batch"))
     else:
-        body = jax.vmap(lambda sc, pc, ini: _one_run(sc, ini, None, opts, controller, *pc),
-                        in_axes=(None, None, 0))
-        specs = (P(), P(), P("batch"))
+        body = jax.vmap(lambda sc, pa, pc, ini: _one_run(sc, pa, ini, None, opts, controller,
+                                                          *pc),
+                        in_axes=(None, None, None, 0))
+        specs = (P(), P(), P(), P("batch"))
     fn, mesh = shard_runs(body, devices, specs)
     return batch_jit(fn), mesh
+
+
+def _batch_size(initial, plant_vehicle) -> int:
+    """``n`` of a batch's per-run inputs (``ValueError`` for mismatched shapes)."""
+    leaves = jax.tree_util.tree_leaves(initial)
+    if not leaves or any(np.ndim(x) != 1 for x in leaves):
+        raise ValueError("initial must be a State whose leaves all have shape (n,)")
+    n = int(np.shape(leaves[0])[0])
+    if n < 1 or any(np.shape(x)[0] != n for x in leaves):
+        raise ValueError(f"initial: every leaf must have the same length n >= 1, got "
+                         f"{[np.shape(x) for x in leaves]}")
+    if plant_vehicle is not None:
+        vl = jax.tree_util.tree_leaves(plant_vehicle)
+        if any(np.shape(x) != (n,) for x in vl):
+            raise ValueError(f"plant_vehicle: every leaf must have shape ({n},), got "
+                             f"{sorted({np.shape(x) for x in vl})}")
+    return n
+
+
+def _plan(scenario, options, initial, plant_vehicle, plant, plant_errors, chunk, devices,
+          converge_tol, controller, params) -> _Plan:
+    """Check every input of :func:`run_batch` before tracing; choose the chunks."""
+    opts = dataclasses.replace(options, save_every=None)
+    n_steps = check_options(opts)
+    n = _batch_size(initial, plant_vehicle)
+    if not converge_tol > 0:
+        raise ValueError(f"montecarlo.converge_tol must be > 0, got {converge_tol!r}")
+    batch_sc = scenario._replace(initial=initial)
+    check_scenario(batch_sc)
+    dtype = run_dtype(opts.precision)
+    plant_ctx = plant_context(plant, plant_errors, plant_vehicle is not None, opts.dt, dtype)
+    controller = check_controller(controller)
+    if params is None:
+        params = controller.default_params(scenario)
+    controller.check(batch_sc, params, opts)
+    devs = tuple(resolve_devices(devices))
+    if chunk is None:
+        chunk = auto_chunk(n, len(devs))
+    else:
+        if isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1:
+            raise ValueError(f"montecarlo.chunk must be an integer >= 1, got {chunk!r}")
+        chunk = -(-min(int(chunk), n) // len(devs)) * len(devs)
+    return _Plan(n=n, n_steps=n_steps, opts=opts, dtype=dtype, controller=controller,
+                 params=params, plant_ctx=plant_ctx, devices=devs, chunk=chunk,
+                 n_chunks=-(-n // chunk))
+
+
+def _run_chunks(compiled, shared, chunk_args, todo, plan: _Plan, outs: dict, store, bar):
+    """Run the chunks ``todo`` through ``compiled``, each dispatched before the previous
+    one is fetched; save each to ``store`` as it arrives. Fills ``outs``; returns the
+    wall time [s]."""
+    t0 = time.perf_counter()
+    pending = compiled(*shared, *chunk_args(todo[0])) if todo else None
+    for j, i in enumerate(todo):
+        nxt = (compiled(*shared, *chunk_args(todo[j + 1])) if j + 1 < len(todo)
+               else None)  # async
+        done = fetch_batch(pending)
+        outs[i] = jax.tree.map(lambda a: np.asarray(a)[: plan.size(i)], done)
+        if store is not None:
+            store.save(i, outs[i])
+        if bar is not None:
+            bar.update(plan.size(i))
+        pending = nxt
+    return time.perf_counter() - t0
+
+
+def _assemble(outs: dict, plan: _Plan, converge_tol, timing: dict, plant) -> BatchResult:
+    """The :class:`BatchResult` of the chunks' outcomes: per-run metrics, the status
+    with ``not_converged`` for runs that reached the horizon far from the path."""
+    cat = jax.tree.map(lambda *a: np.concatenate(a), *(outs[i] for i in range(plan.n_chunks)))
+    m, fe = cat.metrics, cat.final_errors
+    metrics = dict(m._asdict())
+    metrics["effort"] = m.effort_u + m.effort_v + m.effort_r
+    metrics.update(final_x_e=fe.x_e, final_y_e=fe.y_e, final_psi_e=fe.psi_e, t_end=cat.t_end)
+    status = cat.status.astype(np.int32)
+    far = ((np.abs(fe.x_e) >= converge_tol) | (np.abs(fe.y_e) >= converge_tol)
+           | ~np.isfinite(fe.x_e + fe.y_e))
+    status = np.where((status == 0) & far, NOT_CONVERGED, status).astype(np.int32)
+    opts = plan.opts
+    info = dict(n_steps=plan.n_steps, dt=opts.dt, horizon=opts.horizon,
+                precision=str(plan.dtype), plant=_plant_kind(plant), devices=len(plan.devices),
+                device_kind=str(plan.devices[0].platform), chunk=plan.chunk,
+                n_chunks=plan.n_chunks, compile_s=timing["compile_s"], run_s=timing["run_s"],
+                converge_tol=float(converge_tol), max_error=opts.max_error,
+                mode=getattr(plan.controller, "mode", None), controller=repr(plan.controller))
+    return BatchResult(metrics, status, cat.final, info)
 
 
 def run_batch(scenario: Scenario, options: SimOptions, initial: State,
               plant_vehicle: Optional[VehicleParams] = None, *, plant=None,
               plant_errors: Optional[dict] = None, chunk: Optional[int] = None,
               devices=None, progress: bool = False, converge_tol: float = 0.1,
-              controller=None, store=None) -> BatchResult:
+              controller=None, params=None, store=None) -> BatchResult:
     """Run the closed loop for every initial state (and plant) of a batch.
 
     ``jax.vmap`` of :func:`auvjax.simulate` with ``save_every=None`` inside ``jit``,
     sharded over ``devices`` along the batch axis, chunk by chunk through one compiled
-    executable. The controller always uses ``scenario.vehicle``. Run ``i``'s plant is
-    ``NominalPlant(plant_vehicle[i])`` (default: the scenario's vehicle); with a
-    ``plant`` template it is ``plant_of_run(plant, plant_errors, plant_vehicle[i])``,
-    or ``plant`` itself for every run when ``plant_vehicle`` is None.
+    executable. Every run has the same controller and parameters (its model of the
+    vehicle included). Run ``i``'s plant is ``NominalPlant(plant_vehicle[i])``
+    (default: the scenario's vehicle); with a ``plant`` template it is
+    ``plant_of_run(plant, plant_errors, plant_vehicle[i])``, or ``plant`` itself for
+    every run when ``plant_vehicle`` is None.
 
     Args:
         scenario: the nominal scenario; its ``initial`` is ignored.
@@ -166,13 +276,13 @@ def run_batch(scenario: Scenario, options: SimOptions, initial: State,
         plant_errors: ``{Table 1 name: relative error}`` applied on top of each run's
             ``plant_vehicle`` (``[plant] error_*``; needs ``plant`` and ``plant_vehicle``).
         chunk: runs per compiled call (rounded up to a multiple of the device count);
-            default: equal chunks of at most :data:`DEFAULT_MAX_CHUNK`.
+            default: equal chunks of at most :data:`auvjax.batch.DEFAULT_MAX_CHUNK`.
         devices: ``None`` (all of ``jax.devices()``), a count, or a list of devices.
         progress: show a tqdm progress bar over chunks.
-        controller: any :class:`auvjax.Controller` (default: the paper's, in
-            ``options.mode``), with its default parameters for ``scenario``.
         converge_tol: a run reaching the horizon with final ``|x_e|, |y_e|`` below this
             [m] is ``converged``, else ``not_converged``.
+        controller: any :class:`auvjax.Controller` (default: the paper's).
+        params: its parameter pytree (default: ``controller.default_params(scenario)``).
         store: optional :class:`auvjax.batch.ChunkStore`: each chunk's results are saved
             there as soon as they are fetched, and chunks already there (a resumed
             batch) are read instead of run.
@@ -180,116 +290,64 @@ def run_batch(scenario: Scenario, options: SimOptions, initial: State,
     Returns:
         A :class:`BatchResult`.
     """
-    opts = dataclasses.replace(options, save_every=None)
-    n_steps = check_options(opts)
-    leaves = jax.tree_util.tree_leaves(initial)
-    if not leaves or any(np.ndim(x) != 1 for x in leaves):
-        raise ValueError("initial must be a State whose leaves all have shape (n,)")
-    n = int(np.shape(leaves[0])[0])
-    if n < 1 or any(np.shape(x)[0] != n for x in leaves):
-        raise ValueError(f"initial: every leaf must have the same length n >= 1, got "
-                         f"{[np.shape(x) for x in leaves]}")
-    if plant_vehicle is not None:
-        vl = jax.tree_util.tree_leaves(plant_vehicle)
-        if any(np.shape(x) != (n,) for x in vl):
-            raise ValueError(f"plant_vehicle: every leaf must have shape ({n},), got "
-                             f"{sorted({np.shape(x) for x in vl})}")
-    if not converge_tol > 0:
-        raise ValueError(f"montecarlo.converge_tol must be > 0, got {converge_tol!r}")
-    check_scenario(scenario._replace(initial=initial))
-    dtype = run_dtype(opts.precision)
-    plant_ctx = plant_context(plant, plant_errors, plant_vehicle is not None, opts.dt, dtype)
-    controller = _controller(controller, opts)
-    devs = resolve_devices(devices)
-    ndev = len(devs)
-    if chunk is None:
-        chunk = auto_chunk(n, ndev)
-    else:
-        if isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1:
-            raise ValueError(f"montecarlo.chunk must be an integer >= 1, got {chunk!r}")
-        chunk = -(-min(int(chunk), n) // ndev) * ndev
-    n_chunks = -(-n // chunk)
-
-    fn, mesh = _batch_program(opts, controller, tuple(devs), plant_vehicle is not None)
-    rep_sh = NamedSharding(mesh, P())
-    sc = cast(scenario._replace(initial=_ZERO_STATE), dtype)
+    plan = _plan(scenario, options, initial, plant_vehicle, plant, plant_errors, chunk,
+                 devices, converge_tol, controller, params)
+    fn, mesh = _batch_program(plan.opts, plan.controller, plan.devices,
+                              plant_vehicle is not None)
+    shared = (cast(scenario._replace(initial=_ZERO_STATE), plan.dtype),
+              cast(plan.params, plan.dtype), plan.plant_ctx)
     if jax.process_count() == 1:
-        sc, plant_ctx = jax.device_put((sc, plant_ctx), rep_sh)
-    host_in = [jax.tree.map(lambda a: np.asarray(a, dtype), initial)]
-    if plant_vehicle is not None:
-        host_in.append(jax.tree.map(lambda a: np.asarray(a, dtype), plant_vehicle))
+        shared = jax.device_put(shared, NamedSharding(mesh, P()))
+    host_in = [jax.tree.map(lambda a: np.asarray(a, plan.dtype), t)
+               for t in (initial, plant_vehicle) if t is not None]
 
     def chunk_args(i):
-        lo = i * chunk
-        idx = np.minimum(np.arange(lo, lo + chunk), n - 1)  # pad with the last run
+        lo = i * plan.chunk
+        idx = np.minimum(np.arange(lo, lo + plan.chunk), plan.n - 1)  # pad with the last run
         return [jax.tree.map(lambda a: put_batch(a[idx], mesh), t) for t in host_in]
 
-    stored = store.begin(n, chunk, n_chunks) if store is not None else set()
-    todo = [i for i in range(n_chunks) if i not in stored]
-    size = lambda i: min((i + 1) * chunk, n) - i * chunk
+    stored = (store.begin(plan.n, plan.chunk, plan.n_chunks) if store is not None else set())
+    todo = [i for i in range(plan.n_chunks) if i not in stored]
     t0 = time.perf_counter()
-    compiled = fn.lower(sc, plant_ctx, *chunk_args(todo[0] if todo else 0)).compile()
-    compile_s = time.perf_counter() - t0
-
+    compiled = fn.lower(*shared, *chunk_args(todo[0] if todo else 0)).compile()
+    timing = {"compile_s": time.perf_counter() - t0}
     outs = {i: store.load(i, compiled.out_tree) for i in sorted(stored)}
     bar = None
     if progress:
-        bar = tqdm(total=n, unit="run", desc=f"montecarlo ({ndev} dev, chunk {chunk})",
-                   initial=sum(size(i) for i in stored))
-    t0 = time.perf_counter()
-    pending = compiled(sc, plant_ctx, *chunk_args(todo[0])) if todo else None
-    for j, i in enumerate(todo):
-        nxt = (compiled(sc, plant_ctx, *chunk_args(todo[j + 1])) if j + 1 < len(todo)
-               else None)  # async
-        done = fetch_batch(pending)
-        outs[i] = jax.tree.map(lambda a: np.asarray(a)[: size(i)], done)
-        if store is not None:
-            store.save(i, outs[i])
+        bar = tqdm(total=plan.n, unit="run", initial=sum(plan.size(i) for i in stored),
+                   desc=f"montecarlo ({len(plan.devices)} dev, chunk {plan.chunk})")
+    try:
+        timing["run_s"] = _run_chunks(compiled, shared, chunk_args, todo, plan, outs, store,
+                                      bar)
+    finally:
         if bar is not None:
-            bar.update(size(i))
-        pending = nxt
-    run_s = time.perf_counter() - t0
-    if bar is not None:
-        bar.close()
-
-    cat = jax.tree.map(lambda *a: np.concatenate(a), *(outs[i] for i in range(n_chunks)))
-    status, t_end, m, (xe, ye, pe), final = cat
-    metrics = {k: v for k, v in m._asdict().items()}
-    metrics["effort"] = m.effort_u + m.effort_v + m.effort_r
-    metrics.update(final_x_e=xe, final_y_e=ye, final_psi_e=pe, t_end=t_end)
-    status = status.astype(np.int32)
-    reached = status == 0
-    far = (np.abs(xe) >= converge_tol) | (np.abs(ye) >= converge_tol) | ~np.isfinite(xe + ye)
-    status = np.where(reached & far, NOT_CONVERGED, status).astype(np.int32)
-    info = dict(n_steps=n_steps, dt=opts.dt, horizon=opts.horizon, precision=str(dtype),
-                plant=_plant_kind(plant),
-                devices=ndev, device_kind=str(devs[0].platform), chunk=chunk,
-                n_chunks=n_chunks, compile_s=compile_s, run_s=run_s,
-                converge_tol=float(converge_tol), max_error=opts.max_error, mode=opts.mode,
-                controller=repr(controller))
-    return BatchResult(metrics, status, final, info)
+            bar.close()
+    return _assemble(outs, plan, converge_tol, timing, plant)
 
 
 @lru_cache(maxsize=8)
 def _traj_program(opts: SimOptions, controller, with_vehicle: bool):
-    def one(sc, pc, ini, veh):
-        sol = simulate(sc._replace(initial=ini), opts, plant_of_run(*pc, veh), controller)
+    def one(sc, params, pc, ini, veh):
+        sol = simulate(sc._replace(initial=ini), opts, plant_of_run(*pc, veh), controller,
+                       params)
         return sol.trajectory, sol.status
 
     if with_vehicle:
-        return batch_jit(jax.vmap(one, in_axes=(None, None, 0, 0)))
-    return batch_jit(jax.vmap(lambda sc, pc, ini: one(sc, pc, ini, None), in_axes=(None, None, 0)))
+        return batch_jit(jax.vmap(one, in_axes=(None, None, None, 0, 0)))
+    return batch_jit(jax.vmap(lambda sc, pa, pc, ini: one(sc, pa, pc, ini, None),
+                              in_axes=(None, None, None, 0)))
 
 
 def batch_trajectories(scenario: Scenario, options: SimOptions, initial: State,
                        plant_vehicle: Optional[VehicleParams] = None,
                        indices: Optional[Sequence[int]] = None, save_every: int = 10, *,
-                       plant=None, plant_errors: Optional[dict] = None, controller=None):
-    """Decimated trajectories of a subset of a batch (for plots); the plant arguments
-    are those of :func:`run_batch`.
+                       plant=None, plant_errors: Optional[dict] = None, controller=None,
+                       params=None):
+    """Decimated trajectories of a subset of a batch (for plots); the plant and
+    controller arguments are those of :func:`run_batch`.
 
     Returns ``(trajectory, status)``: the controller's trajectory record (an
-    :class:`auvjax.Trajectory` for the paper's controller) of NumPy arrays with
+    :class:`auvjax.PaperTrajectory` for the paper's controller) of NumPy arrays with
     leaves of shape ``(k, n_steps / save_every + 1)`` and the core status of each run.
     Values after a divergence repeat the last valid state.
     """
@@ -305,8 +363,11 @@ def batch_trajectories(scenario: Scenario, options: SimOptions, initial: State,
     sc = cast(scenario._replace(initial=_ZERO_STATE), dtype)
     take = lambda t: jax.tree.map(lambda a: jnp.asarray(np.asarray(a)[idx], dtype), t)
     plant_ctx = plant_context(plant, plant_errors, plant_vehicle is not None, opts.dt, dtype)
-    controller = _controller(controller, opts)
+    controller = check_controller(controller)
+    if params is None:
+        params = controller.default_params(scenario)
     fn = _traj_program(opts, controller, plant_vehicle is not None)
-    args = (sc, plant_ctx, take(initial)) + (() if plant_vehicle is None else (take(plant_vehicle),))
+    args = (sc, cast(params, dtype), plant_ctx, take(initial))
+    args += () if plant_vehicle is None else (take(plant_vehicle),)
     traj, status = jax.device_get(fn(*args))
     return traj, np.asarray(status)

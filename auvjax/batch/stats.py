@@ -8,12 +8,12 @@ import numpy as np
 from .._status import DIVERGED, MC_STATUS, NOT_CONVERGED
 from .run import BatchResult
 
-__all__ = ["summarize"]
+__all__ = ["summarize_batch"]
 
 _PCTS = (0, 5, 25, 50, 75, 95, 100)
 
 
-def summarize(batch: BatchResult) -> dict:
+def summarize_batch(batch: BatchResult) -> dict:
     """A JSON-ready summary of a :class:`BatchResult` that never averages a diverged run.
 
     Counts by status (diverged ones by reason) and, for every metric, percentiles

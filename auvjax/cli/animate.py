@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import textwrap
 
-from ..animate import DEFAULT_FPS, DEFAULT_MAX_FRAMES
+from ..plots.animate import DEFAULT_FPS, DEFAULT_MAX_FRAMES
 from ..jobs import animate_job
 from . import add_config_args
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 import argparse
 
 from ..config import controllers_from_config
-from ..controllers.registry import controller_names
+from ..config.registry import controller_names
 from ..jobs import compare_job
 from . import add_config_args, config_from_args
 

@@ -8,7 +8,7 @@ it reads, every key at its default, and the other sections its parameters come f
 from __future__ import annotations
 
 from ..config.schema import describe_schema
-from ..controllers.registry import (controller_names, controller_spec, describe_controller,
+from ..config.registry import (controller_names, controller_spec, describe_controller,
                                     describe_controllers)
 
 __all__ = ["register", "run"]

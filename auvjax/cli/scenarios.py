@@ -5,7 +5,7 @@
 
 from __future__ import annotations
 
-from .._scenarios import list_scenarios, scenario_file
+from ..config.scenarios import list_scenarios, scenario_file
 
 __all__ = ["register", "run"]
 

@@ -5,55 +5,67 @@ from __future__ import annotations
 
 import dataclasses
 import math
-
-import numpy as np
+import warnings
+from typing import Any, NamedTuple
 
 from .._checks import check_scenario
 from .._errors import ConfigError
 from .._options import SimOptions, check_options
 from .._path import Circle, Line, Polynomial, Waypoints, eta_from_s
-from .._schedule import SCHEDULABLE, schedule_from_values
 from .._scenario import Scenario
 from .._state import State
-from .._transition import Transition
 from .._vehicle import TABLE1, VehicleParams
 from ..controllers.base import Controller
-from ..controllers.registry import CONTROLLERS, DEFAULT_CONTROLLER, build_controller
-from ..controllers.paper_laws import Gains, Reference
 from ..plants.realistic import Current, LateralThruster, RealisticPlant, perturb_vehicle
+from .registry import CONTROLLERS, controller_spec
 from .schema import SCHEMA
 
-__all__ = ["build_path", "build_scenario", "controller_from_config", "controllers_from_config",
-           "plant_from_config", "plant_errors"]
+__all__ = ["ConfiguredController", "build_path", "build_scenario", "build_controller",
+           "controllers_from_config", "plant_from_config", "plant_errors"]
 
 INF = math.inf
+
+
+class ConfiguredController(NamedTuple):
+    """A controller and its parameter pytree, as a configuration describes them."""
+
+    controller: Controller
+    params: Any
 
 
 def _plant_error(name, msg):
     return ConfigError(f"plant.{name} {msg}")
 
 
-def controller_from_config(cfg) -> Controller:
-    """The controller of a :class:`auvjax.Config`: ``[controller] type`` (default the
-    paper's, in ``[sim] mode`` with ``[sim] derivatives``: ``PaperController`` exactly
-    as before the registry) with the section's parameters
-    (:func:`auvjax.build_controller`; its default parameters are the configured ones).
-
-    For another type, ``cfg.sim`` keeps the default mode and derivatives (they configure
-    only the paper's default controller of :func:`auvjax.simulate`) and the ``[sim]``
-    choices that apply to it (``mode`` for ``paper-current``) go to the controller."""
-    sec = cfg.sections.get("controller") or {"type": DEFAULT_CONTROLLER}
-    sim = cfg.sections.get("sim") or {}
-    return build_controller(sec, sim.get("mode", cfg.sim.mode),
-                            sim.get("derivatives", cfg.sim.derivatives))
+def build_controller(sections: dict, scenario: Scenario, name: str | None = None,
+                     sim: SimOptions | None = None) -> ConfiguredController:
+    """The controller ``name`` (default: ``[controller] type``) of validated sections
+    and its parameters (:attr:`ControllerSpec.params`, the scenario's vehicle as its
+    model); the ``[controller]`` keys apply to the configured type only, another one
+    gets its defaults. With ``sim`` (the run's options) the controller checks its
+    parameters (:meth:`auvjax.Controller.check`; :class:`auvjax.ConfigError` naming the
+    key, before anything is traced; its warnings are left to the run)."""
+    configured = sections["controller"]["type"]
+    name = configured if name is None else name
+    spec = controller_spec(name)
+    own = sections if name == configured else {**sections, "controller": {"type": name}}
+    made = ConfiguredController(spec.make(sections["sim"]), spec.params(own, scenario.vehicle))
+    if sim is not None:
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                made.controller.check(scenario, made.params, sim)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
+    return made
 
 
 def controllers_from_config(cfg, names) -> dict:
-    """``{name: Controller}`` for a comparison of the controllers ``names`` (a
+    """``{name: ConfiguredController}`` for a comparison of the controllers ``names`` (a
     comma-separated string or a sequence) on ``cfg``: the configured one
-    (``[controller] type``) with its ``[controller]`` keys (and ``[sim] mode``), the
-    others with their defaults. ``ConfigError`` naming ``--controllers`` for an unknown
-    or repeated name."""
+    (``[controller] type``) with its ``[controller]`` keys, the others with their
+    defaults (all with the config's ``[gains]``, ``[reference]``, ... where they read
+    them). ``ConfigError`` naming ``--controllers`` for an unknown or repeated name."""
     if isinstance(names, str):
         names = [n.strip() for n in names.split(",") if n.strip()]
     names = list(names)
@@ -67,8 +79,7 @@ def controllers_from_config(cfg, names) -> dict:
                               f"{', '.join(CONTROLLERS)}")
         if n in out:
             raise ConfigError(f"--controllers: {n!r} is named twice")
-        out[n] = (controller_from_config(cfg) if n == cfg["controller"]["type"]
-                  else build_controller({"type": n}))
+        out[n] = build_controller(cfg.sections, cfg.scenario, n, cfg.sim)
     return out
 
 
@@ -97,68 +108,17 @@ def build_path(p: dict):
         raise ConfigError(str(exc)) from None
 
 
-def build_shape(tr: dict):
-    """The spline transition of ``[transition] shape`` (None for ``[]``, the sine)."""
-    shape = tr["shape"]
-    if not shape:
-        return None
-    if len(shape) < 2:
-        raise ConfigError(f"transition.shape needs >= 2 knot values, got {shape!r}")
-    if shape[0] != 0.0 or shape[-1] != 1.0:
-        raise ConfigError(f"transition.shape must start at 0 and end at 1 (f(u1) = 0, "
-                          f"f(u2) = 1), got {shape!r}")
-    if not all(b > a for a, b in zip(shape, shape[1:])):
-        raise ConfigError(f"transition.shape must be strictly increasing, got {shape!r}")
-    return np.asarray(shape, dtype=np.float64)
-
-
-def build_schedule(sch: dict, gains: Gains):
-    """The :class:`auvjax.GainSchedule` of a ``[schedule]`` section (None if empty)."""
-    speeds = sch["speeds"]
-    values = {k: sch[k] for k in SCHEDULABLE if sch[k]}
-    if not values:
-        return None
-    if len(speeds) < 2:
-        raise ConfigError(f"schedule.speeds needs >= 2 knot speeds, got {speeds!r}")
-    if not (speeds[0] > 0 and all(b > a for a, b in zip(speeds, speeds[1:]))):
-        raise ConfigError(f"schedule.speeds must be > 0 and strictly increasing, got {speeds!r}")
-    for k, v in values.items():
-        if len(v) != len(speeds):
-            raise ConfigError(f"schedule.{k} needs one value per speed ({len(speeds)}), "
-                              f"got {len(v)}")
-        if not all(x > 0 for x in v):
-            raise ConfigError(f"schedule.{k} must be > 0, got {v!r}")
-        if not getattr(gains, k) > 0:
-            raise ConfigError(f"gains.{k} must be > 0, got {getattr(gains, k)!r}")
-    return schedule_from_values(gains, speeds, values)
-
-
 def build_scenario(sec: dict):
     """``(Scenario, SimOptions)`` of validated sections (``ConfigError`` naming the
     field for a value the schema alone cannot judge)."""
     path = build_path(sec["path"])
     ini = sec["initial"]
     eta0 = 0.0 if ini["s"] == 0.0 else float(eta_from_s(path, ini["s"], eta_guess=0.0))
-    gains = Gains(**sec["gains"])
-    tr = sec["transition"]
-    scenario = Scenario(
-        vehicle=VehicleParams(**sec["vehicle"]),
-        gains=gains,
-        transition=Transition(u1=tr["u1"], u2=tr["u2"], shape=build_shape(tr)),
-        reference=Reference(**sec["reference"]),
-        initial=State(eta=eta0, **ini),
-        path=path,
-        abs_eps=sec["path"]["abs_eps"],
-        schedule=build_schedule(sec["schedule"], gains),
-    )
+    scenario = Scenario(vehicle=VehicleParams(**sec["vehicle"]),
+                        initial=State(eta=eta0, **ini), path=path)
     s = sec["sim"]
-    # sim.mode / sim.derivatives configure the default (paper) controller of the options;
-    # another controller that has them gets them itself (controller_from_config)
-    paper = sec.get("controller", {}).get("type", DEFAULT_CONTROLLER) == DEFAULT_CONTROLLER
     sim = SimOptions(dt=s["dt"], horizon=s["horizon"], save_every=s["save_every"],
-                     mode=s["mode"] if paper else SimOptions.mode, precision=s["precision"],
-                     max_error=s["max_error"],
-                     derivatives=s["derivatives"] if paper else SimOptions.derivatives)
+                     precision=s["precision"], max_error=s["max_error"])
     try:
         check_scenario(scenario)
         _check_sim_without_x64(sim)

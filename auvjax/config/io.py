@@ -3,8 +3,8 @@
 A config is a TOML document of sections; every key has a default, a type and a line
 of documentation in :data:`auvjax.SCHEMA`. :func:`load_config` merges defaults, TOML
 files (in order) and ``section.key=value`` overrides, validates every value, and builds
-the :class:`auvjax.Scenario` and :class:`auvjax.SimOptions`
-(:mod:`auvjax.config.build`). Errors are :class:`auvjax.ConfigError` (a ``ValueError``)
+the :class:`auvjax.Scenario`, the :class:`auvjax.SimOptions`, the controller and its
+parameters (:mod:`auvjax.config.build`). Errors are :class:`auvjax.ConfigError` (a ``ValueError``)
 with a one-line message naming the field.
 """
 
@@ -15,10 +15,11 @@ import tomllib
 from typing import Any, Iterable
 
 from .._errors import ConfigError
-from .._scenarios import scenario_file
-from ..controllers.registry import CONTROLLERS, DEFAULT_CONTROLLER, check_controller_section
-from .build import build_scenario, controller_from_config
-from .schema import PATH_KEYS, SCHEMA, check_value, toml_value
+from .._checks import check_value
+from .build import build_controller, build_scenario
+from .registry import CONTROLLERS, check_controller_section
+from .scenarios import scenario_file
+from .schema import PATH_KEYS, SCHEMA, toml_value
 
 __all__ = ["Config", "load_config", "parse_override", "to_toml", "applicable_sections"]
 
@@ -29,8 +30,12 @@ class Config:
 
     Attributes:
         sections: every section as a plain dict of validated values (defaults filled).
-        scenario: the :class:`auvjax.Scenario` it describes.
+        scenario: the :class:`auvjax.Scenario` it describes (the world).
         sim: the :class:`auvjax.SimOptions` it describes.
+        controller: the :class:`auvjax.Controller` of ``[controller] type`` (with the
+            ``[sim]`` choices that apply to it).
+        params: that controller's parameter pytree (``[gains]``, ``[transition]``,
+            ``[reference]``, ``[controller]``, ..., the scenario's vehicle as its model).
         given: the ``"section.key"`` names set by the scenario, the files, ``doc`` or the
             overrides (the others hold their defaults).
     """
@@ -38,6 +43,8 @@ class Config:
     sections: dict
     scenario: Any
     sim: Any
+    controller: Any
+    params: Any
     given: frozenset = frozenset()
 
     def __getitem__(self, section):
@@ -129,15 +136,11 @@ def load_config(files: Iterable = (), overrides: Iterable[str] = (), doc: dict |
                                                       sections["sim"])
     sections = {k: sections[k] for k in SCHEMA}  # the schema's order
     scenario, sim = build_scenario(sections)
+    # the controller's own bounds on its parameters, before anything is traced
+    controller, params = build_controller(sections, scenario, sim=sim)
     given_keys = frozenset(f"{sec}.{key}" for sec, table in given.items() for key in table)
-    cfg = Config(sections=sections, scenario=scenario, sim=sim, given=given_keys)
-    if sections["controller"]["type"] != DEFAULT_CONTROLLER:  # the paper's: the scenario's
-        controller = controller_from_config(cfg)
-        try:  # the controller's own bounds on its parameters, before anything is traced
-            controller.check(scenario, controller.default_params(scenario), sim)
-        except ValueError as exc:
-            raise ConfigError(str(exc)) from None
-    return cfg
+    return Config(sections=sections, scenario=scenario, sim=sim, controller=controller,
+                  params=params, given=given_keys)
 
 
 def applicable_sections(sections: dict) -> dict:
@@ -147,7 +150,7 @@ def applicable_sections(sections: dict) -> dict:
     out = {k: dict(v) for k, v in sections.items()}
     ctl = out.get("controller")
     if ctl is not None and ctl.get("type") in CONTROLLERS:
-        mine = CONTROLLERS[ctl["type"]].keys
+        mine = CONTROLLERS[ctl["type"]].own_keys
         out["controller"] = {k: v for k, v in ctl.items() if k == "type" or k in mine}
     path = out.get("path")
     if path is not None and path.get("type") in PATH_KEYS:

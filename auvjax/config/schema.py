@@ -8,22 +8,22 @@ default is written once.
 
 from __future__ import annotations
 
-import math
 from typing import Any, Iterable
 
-from .._errors import ConfigError
-from .._options import DERIVATIVES, SimOptions
+from .._options import SimOptions
 from .._path import Polynomial
 from .._scenario import paper_initial_state
-from .._transition import MODES, Transition
 from .._vehicle import TABLE1, VehicleParams
-from ..controllers.paper_laws import Gains, Reference
-from ..controllers.registry import DEFAULT_CONTROLLER, controller_keys, controller_names
+from ..batch.sampling import MonteCarlo
+from ..controllers.paper import (DERIVATIVES, MODES, Gains, PaperController, Reference,
+                                 Transition)
 from ..plants.realistic import Current, LateralThruster
+from .registry import DEFAULT_CONTROLLER, controller_keys, controller_names
 
-__all__ = ["SCHEMA", "PATH_KEYS", "check_value", "describe_schema", "toml_value"]
+__all__ = ["SCHEMA", "PATH_KEYS", "describe_schema", "toml_value"]
 
 _SIM = SimOptions()
+_PAPER = PaperController()
 
 
 def _from_defaults(defaults, docs: dict) -> dict:
@@ -150,53 +150,17 @@ SCHEMA: dict[str, dict[str, tuple[Any, str, str]]] = {
         "dt": (_SIM.dt, "float", "RK4 step [s]"),
         "horizon": (_SIM.horizon, "float", "simulated time [s]"),
         "save_every": (_SIM.save_every, "int?", "save every n-th step (none: metrics only)"),
-        "mode": (_SIM.mode, "choice:" + "|".join(MODES), "controller mode"),
+        "mode": (_PAPER.mode, "choice:" + "|".join(MODES), "the paper controller's mode "
+                 "(paper, paper-current)"),
         "precision": ("float64", "choice:float32|float64", "floating-point precision"),
         "max_error": (_SIM.max_error, "float", "|x_e|,|y_e| bound beyond which a run diverged [m]"),
-        "derivatives": (_SIM.derivatives, "choice:" + "|".join(DERIVATIVES),
-                        "rates of (12): hand-derived (fast) or jax.linearize (definition)"),
+        "derivatives": (_PAPER.derivatives, "choice:" + "|".join(DERIVATIVES),
+                        "the paper controller's rates of (12): hand-derived (fast) or "
+                        "jax.linearize (definition)"),
     },
-    # Monte Carlo (auvjax.batch, `auvjax montecarlo`); validated by
-    # auvjax.check_montecarlo. Offsets and headings are taken relative to
-    # the path's Frenet frame at the virtual target's start (initial.s).
-    "montecarlo": {
-        "n": (1000, "int", "number of runs, >= 1"),
-        "seed": (0, "int", "seed of jax.random.key; run i uses fold_in(key, i)"),
-        "chunk": (None, "int?", "runs per compiled batch (none: auto); memory stays flat"),
-        "offset": ("disc", "choice:disc|range|none",
-                   "start position: uniform in a disc/annulus around the path point at "
-                   "s(0), signed cross-track range along its normal, or none (initial.x,y)"),
-        "offset_min": (0.0, "float",
-                       "disc: inner radius [m] (>= 0); range: lowest cross-track offset y_e(0) [m]"),
-        "offset_max": (20.0, "float",
-                       "disc: outer radius [m] (>= offset_min); range: highest y_e(0) [m]"),
-        "heading_ref": ("path", "choice:path|absolute",
-                        "heading range relative to the path heading psi_F at s(0), or absolute"),
-        "heading_min": (-math.pi, "float", "lowest initial heading psi(0) [rad]"),
-        "heading_max": (math.pi, "float", "highest initial heading psi(0) [rad]"),
-        "u0_min": (0.05, "float", "lowest initial surge speed u(0) [m/s], > 0"),
-        "u0_max": (1.0, "float", "highest initial surge speed u(0) [m/s], >= u0_min"),
-        "rel_all": (0.0, "float", "plant: +-relative half-width, uniform, of every Table 1 "
-                    "entry (controller keeps nominal), in [0, 1)"),
-        **{f"rel_{k}": (0.0, "float", f"plant: +-relative uncertainty of {k}; the larger of "
-                        "this and rel_all applies")
-           for k in TABLE1},
-        # per-run plant draws around [plant] (the tuner's minibatches and held-out set)
-        "rel_current_speed": (0.0, "float", "plant: current speed plant.current_speed "
-                              "(1 + this w), w ~ U[-1, 1], in [0, 1]"),
-        "current_direction_spread": (0.0, "float", "plant: current direction "
-                                     "plant.current_direction + U[-this, this] [rad], in [0, pi]"),
-        "rel_lateral_u_half": (0.0, "float", "plant: lateral thruster u_half (1 + this w) "
-                               "(an ideal thruster stays ideal), in [0, 1)"),
-        "rel_lateral_eta_min": (0.0, "float", "plant: lateral thruster eta_min (1 + this w), "
-                                "clipped to [0, 1], in [0, 1)"),
-        "rel_tau_max": (0.0, "float", "plant: each thrust limit tau_*_max (1 + this w) "
-                        "(unlimited stays unlimited), in [0, 1)"),
-        "converge_tol": (0.1, "float", "a run that reaches the horizon is converged if the "
-                         "final |x_e| and |y_e| are below this [m], else not_converged"),
-        "n_trajectories": (20, "int", "runs (the first ones) re-run with saved trajectories "
-                           "for the figures, >= 0"),
-    },
+    # Monte Carlo (auvjax.batch, `auvjax montecarlo`): the fields of auvjax.MonteCarlo,
+    # which validates them and holds their defaults and documentation
+    "montecarlo": MonteCarlo.schema(),
     # Gradient tuning (the `tuning` package, `auvjax tune`); validated by
     # tuning._optimize.settings_from_config. J = mean_i [w_x ISE x_e + w_y ISE y_e +
     # w_psi ISE psi_e + lambda sum_k int tau_k^2 dt / tau_k_bar^2], diverged runs -> penalty.
@@ -251,48 +215,6 @@ PATH_KEYS = {
     "circle": {"x_c", "y_c", "R", "direction"},
     "waypoints": {"waypoints"},
 }
-
-
-def check_value(section, key, value, kind):
-    name = f"{section}.{key}"
-    if kind == "float":
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"{name}: expected a number, got {value!r} ({type(value).__name__})")
-        value = float(value)
-        if not math.isfinite(value):
-            raise ConfigError(f"{name} must be finite, got {value!r}")
-        return value
-    if kind == "int" or kind == "int?":
-        if kind == "int?" and (value is None or (isinstance(value, str) and value.lower() == "none")):
-            return None
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"{name}: expected an integer, got {value!r} ({type(value).__name__})")
-        return value
-    if kind == "str":
-        if not isinstance(value, str):
-            raise ConfigError(f"{name}: expected a string, got {value!r}")
-        return value
-    if kind == "bool":
-        if not isinstance(value, bool):
-            raise ConfigError(f"{name}: expected true or false, got {value!r}")
-        return value
-    if kind.startswith("choice:"):
-        choices = kind[len("choice:"):].split("|")
-        if value not in choices:
-            raise ConfigError(f"{name} must be one of {', '.join(choices)}; got {value!r}")
-        return value
-    if kind == "floats0" and isinstance(value, list) and not value:
-        return []
-    if kind in ("floats", "floats0"):
-        if not isinstance(value, list) or not value:
-            raise ConfigError(f"{name}: expected a non-empty list of numbers, got {value!r}")
-        return [check_value(section, f"{key}[{i}]", v, "float") for i, v in enumerate(value)]
-    if kind == "points":
-        if not isinstance(value, list) or not all(isinstance(p, list) and len(p) == 2 for p in value):
-            raise ConfigError(f"{name}: expected a list of [x, y] pairs, got {value!r}")
-        return [[check_value(section, f"{key}[{i}]", c, "float") for c in p]
-                for i, p in enumerate(value)]
-    raise AssertionError(kind)
 
 
 def describe_schema(sections: Iterable[str] | None = None) -> str:

@@ -3,7 +3,7 @@
 A controller is a small, hashable, static description (a frozen dataclass: its choices
 such as a mode are compile-time constants) together with a pure law. Its numbers are a
 separate pytree, ``params``, so that ``jax.grad``, ``jax.vmap`` and the tuner reach any
-float leaf by name. It may carry a state of its own (an integrator, an estimate), which
+float leaf by its path (``"gains.k2"``, :func:`auvjax.leaf_paths`). It may carry a state of its own (an integrator, an estimate), which
 the simulator integrates with the vehicle by the same RK4.
 
 One evaluation maps ``(t, q, state, path, params)`` -- time [s], the measured
@@ -34,7 +34,7 @@ from typing import Any, NamedTuple
 
 from .._state import State
 
-__all__ = ["Controller", "ControllerOutput", "BasicTrajectory"]
+__all__ = ["Controller", "ControllerOutput", "Trajectory"]
 
 
 class ControllerOutput(NamedTuple):
@@ -73,9 +73,10 @@ class ControllerOutput(NamedTuple):
     signals: Any
 
 
-class BasicTrajectory(NamedTuple):
+class Trajectory(NamedTuple):
     """The samples every controller's run records (the default of
-    :meth:`Controller.record`): time [s], the :class:`auvjax.State`, the errors, the
+    :meth:`Controller.record`; the paper's controller records the richer
+    :class:`auvjax.PaperTrajectory`): time [s], the :class:`auvjax.State`, the errors, the
     commanded and produced forces, ``V`` and the controller's ``signals``."""
 
     t: Any
@@ -130,11 +131,17 @@ class Controller(abc.ABC):
         """Validate concrete inputs before tracing (``ValueError`` naming the field);
         the default checks nothing."""
 
+    def ordered_params(self) -> tuple:
+        """Pairs ``(lower, upper)`` of leaf paths of the parameters that must satisfy
+        ``0 < lower < upper`` (the paper's transition thresholds u1 < u2 (28)); the tuner
+        keeps them ordered. Default: none."""
+        return ()
+
     def record(self, t, q: State, out: ControllerOutput, tau_act) -> NamedTuple:
         """One trajectory sample (``Solution.trajectory`` stacks them over time);
-        ``tau_act``: the forces the plant produced. Default: :class:`BasicTrajectory`."""
+        ``tau_act``: the forces the plant produced. Default: :class:`Trajectory`."""
         tu, tv, tr = tau_act
-        return BasicTrajectory(
+        return Trajectory(
             t=t, x=q.x, y=q.y, psi=q.psi, u=q.u, v=q.v, r=q.r, s=q.s, eta=q.eta,
             x_e=out.x_e, y_e=out.y_e, psi_e=out.psi_e, beta=out.beta, tau_u=out.tau_u,
             tau_v=out.tau_v, tau_r=out.tau_r, V=out.V, tau_u_act=tu, tau_v_act=tv,

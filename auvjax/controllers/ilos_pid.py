@@ -71,7 +71,7 @@ class ILOSPIDParams(NamedTuple):
         omega_u: natural frequency of the surge PI loop [rad/s].
         zeta_u: relative damping of the surge PI loop [-].
         omega_ur: rate of the first-order surge speed reference [1/s].
-        u_d: desired surge speed [m/s] (from ``[reference]``).
+        u_d: desired surge speed [m/s] (in a configuration: ``reference.u_d``).
         vehicle: the controller's model (Table 1), for the gains and feedforward.
     """
 
@@ -148,7 +148,7 @@ class ILOSPIDController(Controller):
     ``V = 0`` (no Lyapunov function is claimed)."""
 
     def default_params(self, scenario) -> ILOSPIDParams:
-        return ILOSPIDParams(u_d=scenario.reference.u_d, vehicle=scenario.vehicle)
+        return ILOSPIDParams(vehicle=scenario.vehicle)
 
     def init(self, q, params):
         zero = jnp.zeros_like(q.u)

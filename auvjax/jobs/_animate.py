@@ -16,7 +16,7 @@ no ``source``
     simulate the configuration of ``--scenario/--config/--set`` (tip: shorten it with
     ``--set sim.horizon=40``).
 
-See :mod:`auvjax.animate` for what is drawn.
+See :mod:`auvjax.plots.animate` for what is drawn.
 """
 
 from __future__ import annotations
@@ -30,9 +30,9 @@ import numpy as np
 from .._simulate import simulate
 from .._state import State
 from .._vehicle import VehicleParams
-from ..animate import DEFAULT_FPS, DEFAULT_MAX_FRAMES, animate_runs, load_trajectory
+from ..plots.animate import DEFAULT_FPS, DEFAULT_MAX_FRAMES, animate_runs, load_trajectory
 from ..batch import batch_trajectories
-from ..config import controller_from_config, load_config, plant_from_config
+from ..config import load_config, plant_from_config
 from ._common import samples, save_every_for, trajectory_arrays
 from .._userpaths import check_source_dir, prepare_out_file, read_npz
 
@@ -79,8 +79,8 @@ def _from_montecarlo(spec, d: _FsPath, runs: int):
     # runs.npz holds each run's plant Table 1 (model error included); the other [plant]
     # effects come from the config
     traj, _ = batch_trajectories(cfg.scenario, opts, initial, vehicle, save_every=se,
-                                 plant=plant_from_config(cfg),
-                                 controller=controller_from_config(cfg))
+                                 plant=plant_from_config(cfg), controller=cfg.controller,
+                                 params=cfg.params)
     labels = [f"run {i} {s}".rstrip() for i, s in enumerate(status)]
     return [samples(trajectory_arrays(traj))], cfg, labels
 
@@ -91,7 +91,7 @@ def animate_job(out, *, source=None, scenario=None, configs=(), overrides=(), ru
     """Write the GIF ``out`` of ``source`` (a directory, see the module docstring) or of
     a fresh run of the configuration (``scenario``, ``configs`` files, ``overrides``);
     ``runs``: the first runs of a Monte Carlo source. Returns
-    :func:`auvjax.animate.animate_runs`'s info."""
+    :func:`auvjax.plots.animate.animate_runs`'s info."""
     if runs < 1:
         raise ValueError(f"--runs must be >= 1, got {runs}")
     prepare_out_file(out, suffix=".gif")  # a bad --out: refused before the run
@@ -111,11 +111,10 @@ def animate_job(out, *, source=None, scenario=None, configs=(), overrides=(), ru
         opts = cfg.sim
         if opts.save_every is None:
             opts = dataclasses.replace(opts, save_every=save_every_for(opts.n_steps, 600))
-        sol = simulate(cfg.scenario, opts, plant=plant_from_config(cfg),
-                       controller=controller_from_config(cfg))
+        sol = simulate(cfg.scenario, opts, plant_from_config(cfg), cfg.controller, cfg.params)
         trajs = [samples(trajectory_arrays(jax.device_get(sol.trajectory)))]
     info = animate_runs(trajs, cfg.scenario, out, fps=fps, every=every,
-                        max_frames=max_frames, labels=labels)
+                        max_frames=max_frames, labels=labels, params=cfg.params)
     echo(f"wrote {info['path']}: {info['frames']} frames at {info['fps']} fps, "
          f"{info['size'][0]}x{info['size'][1]} px, {info['runs']} run(s), "
          f"hull drawn {info['hull_scale']:.3g}x")

@@ -20,7 +20,7 @@ def save_every_for(n_steps: int, target: int) -> int:
 
 def trajectory_arrays(traj) -> dict:
     """``{name: NumPy array}`` of a trajectory record, nested NamedTuples (a
-    :class:`auvjax.BasicTrajectory`'s ``signals``) flattened as ``parent_field``; empty
+    :class:`auvjax.Trajectory`'s ``signals``) flattened as ``parent_field``; empty
     ones dropped. What ``trajectory.npz`` holds."""
     out = {}
     for k, v in traj._asdict().items():

@@ -37,11 +37,10 @@ import jax
 import numpy as np
 
 from .._errors import ConfigError
-from .._options import SimOptions
 from .._simulate import simulate
-from ..config import SCHEMA, plant_from_config, to_toml
-from ..controllers.registry import DEFAULT_CONTROLLER, build_controller, controller_spec
-from ..plots_compare import write_compare_figures
+from ..config import SCHEMA, ConfiguredController, plant_from_config, to_toml
+from ..config.registry import DEFAULT_CONTROLLER, controller_spec
+from ..plots.compare import write_compare_figures
 from ..reports import COMPARE_MODES, compare_metrics, markdown_table, tail_window
 from .._userpaths import prepare_out_dir
 
@@ -55,35 +54,32 @@ def _plant_lines(cfg) -> list[str]:
 
 
 def _modes_of(cfg, modes) -> dict:
-    """``{mode: controller}``: the configured controller (not the paper's) in each of
-    the paper's ``modes``; ``ConfigError`` if it has no such modes."""
+    """``{mode: ConfiguredController}``: the configured controller (the paper's or
+    another with the paper's modes) in each of ``modes``, with its parameters;
+    ``ConfigError`` if it has no such modes."""
     sec = cfg["controller"]
     if "mode" not in controller_spec(sec["type"]).choices:
         raise ConfigError(f"compare without --controllers runs the paper's modes "
                           f"({', '.join(modes)}), which controller.type = {sec['type']!r} "
                           "does not have: name the controllers to compare with --controllers")
-    return {m: build_controller(sec, m) for m in modes}
+    return {m: ConfiguredController(dataclasses.replace(cfg.controller, mode=m), cfg.params)
+            for m in modes}
 
 
 def compare_job(cfg, outdir=None, figures: bool = True, modes=COMPARE_MODES, echo=print,
                 name: str | None = None, controllers: dict | None = None) -> dict:
-    """Run the paper controller's ``modes`` (or ``controllers``, ``{name: Controller}``)
-    on the scenario and plant of ``cfg``; write the outputs if ``outdir``. Without
-    ``controllers``, a configured ``paper-current`` runs in the ``modes`` too (another
-    controller without modes is refused: name the controllers).
+    """Run the configured controller in the paper's ``modes`` (or ``controllers``,
+    ``{name: ConfiguredController}``, e.g. :func:`auvjax.controllers_from_config`) on
+    the scenario and plant of ``cfg``; write the outputs if ``outdir``. Without
+    ``controllers``, the configured controller must have the paper's modes (``paper``,
+    ``paper-current``; another is refused: name the controllers).
 
     Returns ``{mode or name: metrics}`` (:func:`auvjax.compare_metrics`).
     """
     if outdir is not None:
         outdir = prepare_out_dir(outdir)  # a bad --out: refused before the runs
-    if controllers is None and cfg["controller"]["type"] != DEFAULT_CONTROLLER:
-        controllers = _modes_of(cfg, modes)
-    if controllers is None:
-        runs = {m: (dataclasses.replace(cfg.sim, mode=m), None) for m in modes}
-    else:  # the options' mode configures only the default controller
-        plain = dataclasses.replace(cfg.sim, mode=SimOptions.mode,
-                                    derivatives=SimOptions.derivatives)
-        runs = {k: (plain, c) for k, c in controllers.items()}
+    by_mode = controllers is None
+    runs = _modes_of(cfg, modes) if by_mode else dict(controllers)
     if cfg.sim.precision == "float64" and not jax.config.jax_enable_x64:
         jax.config.update("jax_enable_x64", True)
     plant = plant_from_config(cfg)
@@ -94,10 +90,9 @@ def compare_job(cfg, outdir=None, figures: bool = True, modes=COMPARE_MODES, ech
     results, trajs = {}, {}
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        for mode, (opts, controller) in runs.items():
-            opts = dataclasses.replace(opts, save_every=se)
-            sol = jax.block_until_ready(simulate(cfg.scenario, opts, plant=plant,
-                                                 controller=controller))
+        opts = dataclasses.replace(cfg.sim, save_every=se)
+        for mode, (controller, params) in runs.items():
+            sol = jax.block_until_ready(simulate(cfg.scenario, opts, plant, controller, params))
             results[mode] = compare_metrics(sol, cfg.sim.horizon)
             trajs[mode] = jax.tree.map(np.asarray, sol.trajectory)
     seen = set()
@@ -108,12 +103,13 @@ def compare_job(cfg, outdir=None, figures: bool = True, modes=COMPARE_MODES, ech
     table = markdown_table(results)
     if outdir is not None:
         (outdir / "compare.json").write_text(json.dumps(results, indent=2, allow_nan=False) + "\n")
-        what = ("Controller modes" if controllers is None else
-                f"Modes of controller `{cfg['controller']['type']}`"
-                if set(results) <= set(COMPARE_MODES) else "Controllers")
-        ran = ([] if controllers is None else
-               ["Controllers: " + "; ".join(f"`{k}` = `{c!r}`" for k, c in controllers.items())
-                + ".", ""])
+        paper = cfg["controller"]["type"] == DEFAULT_CONTROLLER
+        what = ("Controller modes" if by_mode and paper else
+                f"Modes of controller `{cfg['controller']['type']}`" if by_mode
+                else "Controllers")
+        ran = ([] if paper and by_mode else
+               ["Controllers: " + "; ".join(f"`{k}` = `{c.controller!r}`"
+                                            for k, c in runs.items()) + ".", ""])
         head = [f"# {what} compared{f' on scenario `{name}`' if name else ''}", "", *ran,
                 "Plant: " + ", ".join(_plant_lines(cfg)) + ".", "",
                 f"Horizon {cfg.sim.horizon:g} s, dt = {cfg.sim.dt:g} s, {cfg.sim.precision}; "

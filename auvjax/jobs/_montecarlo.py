@@ -26,13 +26,12 @@ import jax
 import numpy as np
 
 from .._status import MC_STATUS, NOT_CONVERGED
-from .._vehicle import TABLE1
 from .._errors import ConfigError
-from ..batch import (ChunkStore, batch_trajectories, check_montecarlo, is_writer, run_batch,
-                     sample_runs, summarize)
-from ..config import controller_from_config, plant_errors, plant_from_config, to_toml
+from ..batch import (ChunkStore, MonteCarlo, batch_trajectories, is_writer, run_batch,
+                     sample_runs, summarize_batch)
+from ..config import plant_errors, plant_from_config, to_toml
 from ..plants import perturb_vehicle
-from ..plots_mc import plot_metric_cdfs, plot_spaghetti, plot_starts
+from ..plots.montecarlo import plot_metric_cdfs, plot_spaghetti, plot_starts
 from ._common import save_every_for
 from .._userpaths import prepare_out_dir
 
@@ -60,16 +59,16 @@ def batch_precision(cfg, precision=None) -> str:
 
 def montecarlo_job(cfg, outdir, *, n=None, seed=None, chunk=None, precision=None,
                    figures: bool = True, progress: bool = True, echo=print,
-                   controller=None, resume: bool = False) -> dict:
+                   controller=None, params=None, resume: bool = False) -> dict:
     """Run the ``[montecarlo]`` batch of ``cfg`` and write ``runs.npz``,
     ``summary.json``, ``config.toml`` and ``figures/`` to ``outdir``.
 
     ``n``, ``seed``, ``chunk`` override the section's keys; ``precision`` is the
     batch's (:func:`batch_precision`: default ``sim.precision`` if the configuration
-    sets it, else float32); ``controller`` any :class:`auvjax.Controller` (default:
-    the configured one, :func:`auvjax.controller_from_config`). Returns the summary
-    (:func:`auvjax.summarize_batch` plus timings, peak RSS and examples of diverged
-    runs).
+    sets it, else float32); ``controller`` any :class:`auvjax.Controller` and
+    ``params`` its parameters (default: the configured ones, ``cfg.controller`` and
+    ``cfg.params``). Returns the summary (:func:`auvjax.summarize_batch` plus timings,
+    peak RSS and examples of diverged runs).
 
     Each completed chunk of runs is saved at once to ``outdir/chunks/``
     (:class:`auvjax.batch.ChunkStore`, removed when the outputs are written);
@@ -79,38 +78,35 @@ def montecarlo_job(cfg, outdir, *, n=None, seed=None, chunk=None, precision=None
     """
     t_start = time.perf_counter()
     out = prepare_out_dir(outdir)  # before any work
-    mc = dict(cfg["montecarlo"])
-    for key, value in (("n", n), ("seed", seed), ("chunk", chunk)):
-        if value is not None:
-            mc[key] = value
-    mc = check_montecarlo(mc, cfg.scenario.vehicle)
+    mc = MonteCarlo.from_section(cfg["montecarlo"]).replace(
+        **{k: v for k, v in (("n", n), ("seed", seed), ("chunk", chunk)) if v is not None})
+    mc.check_vehicle(cfg.scenario.vehicle)
     precision = batch_precision(cfg, precision)
     opts = dataclasses.replace(cfg.sim, precision=precision, save_every=None)
     sc = cfg.scenario
     fingerprint = {"config": {k: v for k, v in cfg.sections.items() if k != "montecarlo"},
-                   "montecarlo": mc, "precision": precision}
+                   "montecarlo": mc.section(), "precision": precision}
     if controller is not None:
         fingerprint["controller"] = repr(controller)
+    if controller is None:
+        controller, params = cfg.controller, cfg.params
     store = ChunkStore(out / "chunks", fingerprint, resume=resume, write=is_writer())
 
     t0 = time.perf_counter()
-    initial, vehicle = sample_runs(jax.random.key(mc["seed"]), mc["n"], sc, mc)
+    initial, vehicle = sample_runs(jax.random.key(mc.seed), mc.n, sc, mc)
     sample_s = time.perf_counter() - t0
-    perturbed = any(mc[f"rel_{e}"] > 0 for e in TABLE1) or mc["rel_all"] > 0
+    perturbed = mc.perturbs_vehicle
     # [plant]: every run gets its effects; its error_* act on top of the run's vehicle
     template, errors = plant_from_config(cfg), plant_errors(cfg)
     plant_vehicle = vehicle if perturbed else None
-    if controller is None:
-        controller = controller_from_config(cfg)
     plant_kw = dict(plant=template, plant_errors=errors if perturbed else None,
-                    controller=controller)
-    batch = run_batch(sc, opts, initial, plant_vehicle, chunk=mc["chunk"],
-                      progress=progress, store=store,
-                      converge_tol=mc["converge_tol"], **plant_kw)
+                    controller=controller, params=params)
+    batch = run_batch(sc, opts, initial, plant_vehicle, chunk=mc.chunk,
+                      progress=progress, store=store, converge_tol=mc.converge_tol, **plant_kw)
     if template is not None:  # record the Table 1 each run's plant actually had
         vehicle = perturb_vehicle(vehicle, errors) if perturbed else jax.tree.map(
             lambda a, p: np.full(np.shape(a), p), vehicle, template.vehicle)
-    summary = summarize(batch)
+    summary = summarize_batch(batch)
     if not is_writer():  # several processes (jax.distributed): process 0 writes
         return summary
 
@@ -120,7 +116,7 @@ def montecarlo_job(cfg, outdir, *, n=None, seed=None, chunk=None, precision=None
     arrays.update({f"metric_{k_}": v for k_, v in batch.metrics.items()})
     arrays.update(status=batch.status, status_name=batch.status_names.astype(str),
                   status_names=np.asarray(MC_STATUS), run_index=np.arange(batch.n),
-                  seed=np.asarray(mc["seed"]))
+                  seed=np.asarray(mc.seed))
     np.savez_compressed(out / "runs.npz", **arrays)
     (out / "config.toml").write_text(to_toml(cfg.sections))
 
@@ -129,7 +125,7 @@ def montecarlo_job(cfg, outdir, *, n=None, seed=None, chunk=None, precision=None
         t0 = time.perf_counter()
         figs = out / "figures"
         figs.mkdir(exist_ok=True)
-        k_traj = min(mc["n_trajectories"], batch.n)
+        k_traj = min(mc.n_trajectories, batch.n)
         if k_traj:
             se = save_every_for(batch.info["n_steps"], 500)
             idx = np.arange(k_traj)
@@ -145,9 +141,9 @@ def montecarlo_job(cfg, outdir, *, n=None, seed=None, chunk=None, precision=None
 
     reasons = batch.reasons
     summary.update(
-        seed=mc["seed"],
+        seed=mc.seed,
         controller_type=cfg["controller"]["type"],
-        montecarlo=mc,
+        montecarlo=mc.section(),
         sample_s=sample_s,
         figures_s=fig_s,
         wall_s=time.perf_counter() - t_start,

@@ -4,12 +4,12 @@ Outputs in ``--out DIR`` (default ``out/simulate``):
 
 ``trajectory.npz``
     every field of the controller's trajectory record under its name (an
-    :class:`auvjax.Trajectory` for the paper's controller; nested signals as
+    :class:`auvjax.PaperTrajectory` for the paper's controller; nested signals as
     ``signals_<name>``), NumPy arrays in the run's precision; samples every
     ``sim.save_every`` steps; after a divergence the samples repeat the frozen last
     valid state, see ``t_end`` in the summary.
 ``summary.json``
-    :func:`auvjax.summarize` of the run, plus ``controller`` (its ``[controller] type``),
+    :func:`auvjax.summarize_run` of the run, plus ``controller`` (its ``[controller] type``),
     ``wall_time_s`` and ``compile_time_s``.
 ``figures/*.png``
     the counterparts of the paper's Figs. 3-10 (:mod:`auvjax.plots`); for another
@@ -24,7 +24,6 @@ Returns the exit status of ``auvjax simulate``: 0 for a run that reached the hor
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import sys
 import time
@@ -35,9 +34,9 @@ import jax.monitoring
 import numpy as np
 
 from .._simulate import simulate
-from ..config import controller_from_config, plant_from_config, to_toml
-from ..plots import write_paper_figures
-from ..reports import summarize
+from ..config import plant_from_config, to_toml
+from ..plots.paper import write_paper_figures
+from ..reports import summarize_run
 from ._common import samples, trajectory_arrays
 from .._userpaths import prepare_out_dir
 
@@ -112,15 +111,13 @@ def simulate_job(cfg, outdir, figures: bool = True, echo=print) -> int:
         warnings.simplefilter("always")
         t0 = time.perf_counter()
         with _CompileTimer() as ct:
-            sol = simulate(cfg.scenario, cfg.sim, plant=plant,
-                           controller=controller_from_config(cfg))
+            sol = simulate(cfg.scenario, cfg.sim, plant, cfg.controller, cfg.params)
             sol = jax.block_until_ready(sol)
         wall = time.perf_counter() - t0
     for w in caught:
         print(f"auvjax: warning: {w.message}", file=sys.stderr)
 
-    # the [sim] mode, also where it configures the controller rather than the options
-    summary = summarize(sol, cfg.scenario, dataclasses.replace(cfg.sim, mode=cfg["sim"]["mode"]))
+    summary = summarize_run(sol, cfg.controller, cfg.params)
     summary["controller"] = cfg["controller"]["type"]
     summary["wall_time_s"] = wall
     summary["compile_time_s"] = ct.seconds
@@ -135,7 +132,7 @@ def simulate_job(cfg, outdir, figures: bool = True, echo=print) -> int:
     written += ["summary.json", "config.toml"]
     if figures and sol.trajectory is not None:
         traj = samples(arrays)
-        write_paper_figures(traj, cfg.scenario, outdir / "figures", summary)
+        write_paper_figures(traj, cfg.scenario, cfg.params, outdir / "figures", summary)
         written.append("figures/")
     elif figures:
         echo("no trajectory saved (sim.save_every = none): no trajectory.npz, no figures")

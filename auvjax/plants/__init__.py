@@ -8,5 +8,3 @@ from .realistic import RealisticPlant as RealisticPlant
 from .realistic import lateral_efficiency as lateral_efficiency
 from .realistic import perturb_vehicle as perturb_vehicle
 from .realistic import saturate as saturate
-from .runs import plant_context as plant_context
-from .runs import plant_of_run as plant_of_run
