@@ -47,6 +47,7 @@ from ._status import STATUS as STATUS
 from ._tree import get_leaf as get_leaf
 from ._tree import leaf_paths as leaf_paths
 from ._tree import set_leaf as set_leaf
+from ._vehicle import TABLE1 as TABLE1
 from ._vehicle import VehicleParams as VehicleParams
 from ._vehicle import body_accelerations as body_accelerations
 from ._vehicle import kinematics as kinematics

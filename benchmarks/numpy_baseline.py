@@ -3,8 +3,7 @@
 The same vector field as :func:`baseline_model.closed_loop` (the default
 ``auvjax.PaperController()`` -- mode ``transition``, exact analytic rates of (12) --
 on the exact model, RK4, dt 0.01 s), term for term, on arrays of shape ``(B,)``. What
-makes it fast (against 0.141 M trajectory-steps/s for the previous, finite-difference
-NumPy loop at B = 4096):
+makes it fast:
 
 - every buffer is allocated once (:class:`Loop`) and every ufunc writes into one with
   ``out=``: no temporaries in the step;

@@ -21,12 +21,8 @@ Sections (``--only``; default: baselines, simulate, montecarlo):
   compile, throughput, peak RSS.
 - ``core``: ``bench_core.py`` (single run, compile, gradient).
 - ``envelope``: ``envelope.py --n 10000`` (writes results/envelope.{json,png} itself).
-- ``step_cost``, ``trig``, ``cli``: helper E2's ``bench_step_cost.py`` (transcendental
-  and FLOP counts per step, library trig against the default), ``bench_trig.py``
-  (throughput, library against polynomial trig) and ``bench_cli.py`` (``auvjax
-  simulate`` without and with the compilation cache), their JSON stored whole.
-- ``vector_width``: ``bench_vector_width.py``, ``run_batch`` with XLA:CPU preferring
-  256- against 512-bit vectors (``auvjax.batch_jit``).
+- ``cli``: ``bench_cli.py`` (``auvjax simulate`` without and with the compilation
+  cache), its JSON stored whole.
 - ``tune``: ``auvjax tune`` with its defaults (only when named: ``--only tune``).
 
 Each section writes ``OUT/run_all/<section>.json`` with the machine it ran on (CPU
@@ -348,56 +344,20 @@ def section_tune(a) -> dict:
                 gains=gains.get("values"), cmd=r["cmd"])
 
 
-def _script(script, args, env_extra=None) -> dict:
+def _script(script, args) -> dict:
     """Run ``benchmarks/<script> ARGS --out FILE`` (this tree on the path); its JSON."""
     path = os.path.join(tempfile.mkdtemp(prefix="run_all_"), "out.json")
-    env = dict(_env(), **(env_extra or {}))
-    r = _run_cmd([sys.executable, os.path.join(HERE, script), *args, "--out", path], env)
+    r = _run_cmd([sys.executable, os.path.join(HERE, script), *args, "--out", path], _env())
     with open(path) as fh:
-        return dict(result=json.load(fh), wall_s=r["wall_s"], cmd=r["cmd"], env=env_extra)
-
-
-def section_step_cost(a) -> dict:
-    """``bench_step_cost.py`` (E2): transcendental and FLOP counts per step, for each
-    trig mode (XLA's library functions: before; the default: after)."""
-    return _script("bench_step_cost.py", ["--batch", "256" if a.quick else "1024"])
-
-
-def section_trig(a) -> dict:
-    """``bench_trig.py`` (E2): throughput with library against polynomial trig."""
-    args = (["--batch", "512", "--horizon", "2", "--repeats", "1"] if a.quick else
-            ["--batch", "4096", "--horizon", "20", "--repeats", str(a.repeats)])
-    return _script("bench_trig.py", args)
-
-
-def section_vector_width(a) -> dict:
-    """``bench_vector_width.py``: run_batch at 256- against 512-bit preferred vectors
-    (``AUVJAX_CPU_VECTOR_WIDTH``), one process per width, alternating over the repeats;
-    the ratios are taken within each repeat."""
-    args = (["--batch", "256", "--horizon", "1"] if a.quick else
-            ["--batch", "4096", "--horizon", "20"])
-    runs = {"256": [], "512": []}
-    for _ in range(1 if a.quick else a.repeats):
-        for w in runs:
-            runs[w].append(_script("bench_vector_width.py", args,
-                                   {"AUVJAX_CPU_VECTOR_WIDTH": w})["result"])
-    ratios = {p: spread(r5[p]["steps_per_s"] / r2[p]["steps_per_s"]
-                        for r2, r5 in zip(runs["256"], runs["512"]))
-              for p in ("float64", "float32")}
-    for p, v in ratios.items():
-        print(f"{p}: 512 / 256 bits = {v['median']:.2f}x ({v['min']:.2f}-{v['max']:.2f})",
-              flush=True)
-    return dict(runs=runs, ratios=ratios)
+        return dict(result=json.load(fh), wall_s=r["wall_s"], cmd=r["cmd"])
 
 
 def section_cli(a) -> dict:
-    """``bench_cli.py`` (E2): ``auvjax simulate`` without the cache, then twice with it."""
+    """``bench_cli.py``: ``auvjax simulate`` without the cache, then twice with it."""
     return _script("bench_cli.py", ["--repeats", "1" if a.quick else str(a.repeats)])
 
 
-SECTIONS = dict(step_cost=section_step_cost, trig=section_trig, cli=section_cli,
-                vector_width=section_vector_width, baselines=section_baselines,
-                horizon=section_horizon,
+SECTIONS = dict(baselines=section_baselines, horizon=section_horizon, cli=section_cli,
                 simulate=section_simulate, montecarlo=section_montecarlo, core=section_core,
                 envelope=section_envelope, tune=section_tune)
 

@@ -7,10 +7,9 @@ from __future__ import annotations
 import json
 import os
 import re
-import statistics
 
 ALL_SECTIONS = ("baselines", "horizon", "simulate", "montecarlo", "core", "envelope",
-                "tune", "step_cost", "trig", "cli", "vector_width")
+                "tune", "cli")
 
 
 # --- tables ----------------------------------------------------------------------------
@@ -238,25 +237,6 @@ def _flat(d, prefix="", depth=2):
     return out
 
 
-def table_step_cost(r) -> str:
-    res = r["result"]["result"]
-    lines = [f"Per trajectory and RK4 step (4 evaluations), from `bench_step_cost.py` via "
-             f"`run_all.py --only step_cost` ({_link('step_cost')}; "
-             f"{machine_line(r['machine'])}); "
-             f"{res.get('modes', '')}:", "",
-             "| trig mode | precision | FLOP (XLA cost analysis) | transcendentals (cost "
-             "analysis) | transcendental ops in the optimised HLO |", "|---|---|---|---|---|"]
-    for mode, per in res.items():
-        if not isinstance(per, dict) or "float64" not in per:
-            continue
-        for prec, x in per.items():
-            st = x.get("rk4_step", {})
-            lines.append(f"| {mode} | {prec} | {st.get('cost_flops', float('nan')):.0f} | "
-                         f"{st.get('cost_transcendentals', float('nan')):.0f} | "
-                         f"{st.get('hlo_transcendentals', float('nan')):.0f} |")
-    return "\n".join(lines)
-
-
 def table_script(name):
     def table(r) -> str:
         res = r["result"]
@@ -272,26 +252,9 @@ def table_script(name):
     return table
 
 
-def table_vector_width(r) -> str:
-    res = r["result"]
-    one = res["runs"]["512"][0]
-    parts = []
-    for p, v in res["ratios"].items():
-        med = lambda w: statistics.median(x[p]["steps_per_s"] for x in res["runs"][w])  # noqa
-        parts.append(f"{p}: {med('512') / 1e6:.2f} against {med('256') / 1e6:.2f} M "
-                     f"traj-steps/s, {v['median']:.2f}× ({v['min']:.2f}-{v['max']:.2f})")
-    return (f"`run_batch` with XLA:CPU preferring 512- against 256-bit vectors "
-            f"(`auvjax.batch_jit`; `run_all.py --only vector_width`, "
-            f"{_link('vector_width')}; "
-            f"{machine_line(r['machine'])}; B = {one['batch']}, {one['horizon_s']:g} s, "
-            f"{one['devices']} device(s), {len(res['runs']['512'])} alternating repeats, "
-            f"medians of the within-repeat ratios): " + "; ".join(parts) + ".")
-
-
-TABLES = dict(vector_width=table_vector_width, step_cost=table_step_cost, trig=table_script("trig"),
-              cli=table_script("cli"), baselines=table_baselines, horizon=table_horizon, simulate=table_simulate,
-              montecarlo=table_montecarlo,
-              core=table_core, tune=table_tune, envelope=table_envelope)
+TABLES = dict(cli=table_script("cli"), baselines=table_baselines, horizon=table_horizon,
+              simulate=table_simulate, montecarlo=table_montecarlo, core=table_core,
+              tune=table_tune, envelope=table_envelope)
 
 
 def load_stored(out) -> dict:
