@@ -8,18 +8,16 @@ is not selected, so that its (discarded) derivative cannot be NaN, since
 
 The trigonometric functions of the closed loop go through :func:`sincos` and
 :func:`atan2`. On CPU, in float32 and float64, they are the polynomial versions of
-:mod:`auvjax._trig`, measured to pay there: the batched paper step (B = 4096, 20 s, 2
-host devices) runs 2.7x faster in float64 with them than with XLA's library functions
-(3.30 against 1.21 M trajectory-steps/s, 2.5x per CPU second;
-``benchmarks/results/run_all/trig.json``, ``python benchmarks/run_all.py --only trig``). Elsewhere (GPU, other dtypes) XLA's library functions. The float64 results
+:mod:`auvjax._trig`, measured to pay there (docs/performance.md, "Polynomial
+sin/cos/atan2"). Elsewhere (GPU, other dtypes) XLA's library functions. The float64 results
 agree with the library's to round-off (the 150 s paper run to 1e-12 of each signal's
 range, tests/test_trig.py); two differently fused programs may then differ in the last
 bit, since XLA contracts the polynomials' multiply-adds into FMAs per fusion. The
 environment variable ``AUVJAX_TRIG`` (read at import, checked when a program is
 traced) selects ``library`` (XLA's everywhere, for comparison), ``poly32`` (the
 polynomials in float32 only: XLA compiles the float64 programs faster without them,
-2.8 against 3.2 CPU-s for the batch in trig.json, which the test suite uses, see
-tests/conftest.py) or ``poly`` (the same as the default ``auto``).
+which the test suite uses, see tests/conftest.py) or ``poly`` (the same as the default
+``auto``).
 """
 
 from __future__ import annotations

@@ -305,7 +305,7 @@ def _solve(sc, plant, params, dt, max_error, *, n_steps, save_every, controller,
     else:
         # Save the state at the end of each chunk and evaluate the controller's
         # signals there afterwards: emitting per-step outputs from inside the loop
-        # was measured 3x slower than this on CPU.
+        # was measured slower on CPU.
         def chunk(c, _):
             c = run(c, save_every)
             return c, c.z

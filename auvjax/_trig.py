@@ -19,8 +19,7 @@ Each ends in one exact division by the sign of its result (``_signed``), which X
 CPU fusion pass counts as expensive: otherwise it copies the whole polynomial into
 every fusion that reads its value, and the closed loop, whose program asks for 4
 distinct sine/cosine arguments per evaluation, ran 17 argument reductions (9 with the
-division). ``benchmarks/bench_step_cost.py`` counts the FLOP per evaluation (stored in
-``benchmarks/results/run_all/step_cost.json``: 2407 before this, at 813fc65).
+division; docs/performance.md, "The cost of one step").
 
 :func:`poly_sincos_kernel` is the polynomial pair alone, for arguments known to lie in
 ``[-pi/4, pi/4]`` (the transition factor (29) is written in half its angle for this).

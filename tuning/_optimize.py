@@ -115,17 +115,8 @@ class TuneSettings:
         return d
 
 
-def settings_from_config(cfg, steps=None, batch=None, seed=None, tune=None,
-                         method=None) -> TuneSettings:
-    """Validate ``cfg["tuning"]`` (with CLI overrides) into :class:`TuneSettings`.
-
-    Raises :class:`auvjax.ConfigError` naming ``tuning.<key>`` and the value.
-    """
-    t = dict(cfg.sections["tuning"])
-    for k, v in (("steps", steps), ("batch", batch), ("seed", seed), ("tune", tune),
-                 ("method", method)):
-        if v is not None:
-            t[k] = v
+def _check_numbers(t: dict) -> None:
+    """The bounds of the ``[tuning]`` numbers (:class:`auvjax.ConfigError` naming the key)."""
 
     def need(key, ok, what):
         if not ok(t[key]):
@@ -146,44 +137,58 @@ def settings_from_config(cfg, steps=None, batch=None, seed=None, tune=None,
     if t["gradient"] not in GRADIENTS:
         raise ConfigError(f"tuning.gradient must be one of {', '.join(GRADIENTS)}; "
                           f"got {t['gradient']!r}")
+
+
+def _tuned_names(cfg, tune: str) -> tuple:
+    """The tuned names of ``tuning.tune`` for the configured controller: the default
+    selection is the controller's own ``[controller]`` keys where it has some (else the
+    paper's seven gains)."""
     spec = controller_spec(cfg["controller"]["type"])
-    if spec.own_keys and t["tune"] == SCHEMA["tuning"]["tune"][0]:
-        # a controller with parameters of its own: by default those
-        t["tune"] = ",".join(spec.path_of(f"controller.{k}") for k in spec.own_keys)
+    if spec.own_keys and tune == SCHEMA["tuning"]["tune"][0]:
+        tune = ",".join(spec.path_of(f"controller.{k}") for k in spec.own_keys)
     try:
-        names = tuple(n for n, _ in parse_tune(t["tune"], cfg.params))
+        return tuple(n for n, _ in parse_tune(tune, cfg.params))
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
-    s = TuneSettings(
-        w_x=t["w_x"], w_y=t["w_y"], w_psi=t["w_psi"], lam=t["lambda"],
-        tau_u_bar=t["tau_u_bar"], tau_v_bar=t["tau_v_bar"], tau_r_bar=t["tau_r_bar"],
-        penalty=t["penalty"], horizon=t["horizon"], dt=t["dt"], precision=t["precision"],
-        gradient=t["gradient"], remat=t["remat"], batch=t["batch"], steps=t["steps"],
-        seed=t["seed"], learning_rate=t["learning_rate"], lr_final=t["lr_final"],
-        clip_norm=t["clip_norm"], eval_every=t["eval_every"], heldout=t["heldout"],
-        checkpoint_every=t["checkpoint_every"], tune=names,
-        objective=t["objective"], cvar_alpha=t["cvar_alpha"], method=t["method"],
-        popsize=t["popsize"], sigma=t["sigma"], schedule=t["schedule"], knots=t["knots"],
-        schedule_gains=t["schedule_gains"], transition_shape=t["transition_shape"],
-        shape_knots=t["shape_knots"],
-    )
+
+
+def _check_space(cfg, s: "TuneSettings") -> None:
+    """The schedule and shape keys, and a configuration key for every tuned leaf (where
+    ``gains.toml`` will write it), before any work."""
+    try:
+        space = s.space(cfg.params, cfg.controller, cfg.scenario,
+                        MonteCarlo.from_section(cfg.sections.get("montecarlo")))
+        sections_of(space.values(space.to_theta(cfg.params), cfg.params), space,
+                    controller_spec(cfg["controller"]["type"]).keys, cfg.params)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+    try:
+        dataclasses.replace(s.sim_options(cfg.sim), precision=None).n_steps  # checks them
+    except ValueError as exc:
+        raise ConfigError(str(exc).replace("sim.", "tuning.")) from None
+
+
+def settings_from_config(cfg, steps=None, batch=None, seed=None, tune=None,
+                         method=None) -> TuneSettings:
+    """Validate ``cfg["tuning"]`` (with CLI overrides) into :class:`TuneSettings`.
+
+    Raises :class:`auvjax.ConfigError` naming ``tuning.<key>`` and the value.
+    """
+    t = dict(cfg.sections["tuning"])
+    for k, v in (("steps", steps), ("batch", batch), ("seed", seed), ("tune", tune),
+                 ("method", method)):
+        if v is not None:
+            t[k] = v
+    _check_numbers(t)
+    t["tune"] = _tuned_names(cfg, t["tune"])
+    t["lam"] = t.pop("lambda")
+    s = TuneSettings(**t)
     try:
         check_objective(s.objective, s.cvar_alpha)
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
     check_method(s.method, s.popsize, s.sigma)
-    try:  # schedule / shape keys, and a configuration key for every tuned leaf
-        space = s.space(cfg.params, cfg.controller, cfg.scenario,
-                        MonteCarlo.from_section(cfg.sections.get("montecarlo")))
-        sections_of(space.values(space.to_theta(cfg.params), cfg.params), space, spec.keys,
-                    cfg.params)
-    except ValueError as exc:
-        raise ConfigError(str(exc)) from None
-
-    try:
-        dataclasses.replace(s.sim_options(cfg.sim), precision=None).n_steps  # checks them
-    except ValueError as exc:
-        raise ConfigError(str(exc).replace("sim.", "tuning.")) from None
+    _check_space(cfg, s)
     return s
 
 

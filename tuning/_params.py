@@ -41,6 +41,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from auvjax import GainSchedule, Gains, get_leaf, leaf_paths, set_leaf
+from auvjax.controllers import default_controller
 from auvjax.controllers.paper import (SCHEDULABLE, increments_from_shape, paper_params_path,
                                       pchip, shape_from_increments, shape_knots, sine_shape)
 
@@ -284,7 +285,7 @@ def _scalar_entries(chosen, params, controller) -> list:
     """The scalar :class:`Entry` values of ``((name, path), ...)``: log or linear by the
     sign of the value, and the ordered pairs of the controller."""
     kinds = {p: ("log" if float(get_leaf(params, p)) > 0 else "linear", "") for _, p in chosen}
-    for lo, hi in (controller.ordered_params() if controller is not None else ()):
+    for lo, hi in controller.ordered_params():
         if lo in kinds and hi in kinds:
             kinds[lo], kinds[hi] = ("log", ""), ("upper", lo)
         elif lo in kinds:
@@ -303,7 +304,8 @@ def build_space(names, params, controller=None, *, scenario=None, mc=None, sched
     Args:
         names: tuned names (a comma-separated string or a sequence, :func:`parse_tune`).
         params: the base parameters of the runs' controller (concrete).
-        controller: the runs' :class:`auvjax.Controller` (its ordered pairs).
+        controller: the runs' :class:`auvjax.Controller` (its ordered pairs; default
+            the paper's).
         scenario: the base scenario (the schedule's lowest start speed ``initial.u``).
         mc: the :class:`auvjax.MonteCarlo` spec (its ``u0_min``, for the schedule).
         schedule: ``"none"`` or ``"speed"``; ``knots``: its knot count K >= 2.
@@ -311,6 +313,7 @@ def build_space(names, params, controller=None, *, scenario=None, mc=None, sched
         transition_shape: ``"sine"`` or ``"spline"``; ``shape_knots``: K >= 2.
     """
     _check_choices(schedule, knots, transition_shape, shape_knots)
+    controller = default_controller() if controller is None else controller
     if isinstance(schedule_gains, str):
         schedule_gains = tuple(n.strip() for n in schedule_gains.split(",") if n.strip())
     chosen = list(parse_tune(names, params))

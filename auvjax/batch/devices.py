@@ -33,9 +33,9 @@ __all__ = ["DEFAULT_MAX_CHUNK", "VECTOR_WIDTHS", "batch_jit", "cpu_vector_width"
            "fetch_batch", "default_cpu_devices", "set_cpu_devices", "init_distributed",
            "is_writer"]
 
-#: Largest chunk chosen automatically (runs per compiled batch). Measured on a 2-core
-#: CPU: 512-1024 runs per call were as fast as or faster than 4096 (cache), and
-#: smaller chunks keep memory low.
+#: Largest chunk chosen automatically (runs per compiled batch): on a 2-core CPU,
+#: chunks of 512-1024 runs were measured as fast as larger ones (cache), and smaller
+#: chunks keep memory low.
 DEFAULT_MAX_CHUNK = 1024
 
 
@@ -60,11 +60,9 @@ def batch_jit(fn, **jit_kwargs):
     XLA's CPU backend asks LLVM for 256-bit vectors by default
     (``xla_cpu_prefer_vector_width``), even on AVX-512 cores, where the batched
     closed loop then runs at half the lanes the hardware has. Preferring 512 made
-    :func:`auvjax.run_batch` of the paper (B = 4096, 2 host devices, 2-core AVX-512
-    Xeon) 1.17x faster in float64 and 1.19x in float32
-    (``benchmarks/results/run_all/vector_width.json``, ``python benchmarks/run_all.py
-    --only vector_width``), with the same results bit for bit
-    (tests/test_montecarlo.py); a CPU without AVX-512 cannot use wider
+    :func:`auvjax.run_batch` faster (docs/performance.md, "Preferred vector width"),
+    with the same results bit for bit (tests/test_montecarlo.py); a CPU without AVX-512
+    cannot use wider
     vectors than it has, so the option changes nothing there. ``AUVJAX_CPU_VECTOR_WIDTH``
     (128, 256 or 512) chooses another width.
 

@@ -21,6 +21,7 @@ import dataclasses
 import json
 import resource
 import time
+from typing import Any, NamedTuple
 
 import jax
 import numpy as np
@@ -83,71 +84,41 @@ def montecarlo_job(cfg, outdir, *, n=None, seed=None, chunk=None, precision=None
     mc.check_vehicle(cfg.scenario.vehicle)
     precision = batch_precision(cfg, precision)
     opts = dataclasses.replace(cfg.sim, precision=precision, save_every=None)
-    sc = cfg.scenario
     fingerprint = {"config": {k: v for k, v in cfg.sections.items() if k != "montecarlo"},
                    "montecarlo": mc.section(), "precision": precision}
     if controller is not None:
         fingerprint["controller"] = repr(controller)
-    if controller is None:
+    else:
         controller, params = cfg.controller, cfg.params
     store = ChunkStore(out / "chunks", fingerprint, resume=resume, write=is_writer())
 
     t0 = time.perf_counter()
-    initial, vehicle = sample_runs(jax.random.key(mc.seed), mc.n, sc, mc)
+    initial, vehicle = sample_runs(jax.random.key(mc.seed), mc.n, cfg.scenario, mc)
     sample_s = time.perf_counter() - t0
-    perturbed = mc.perturbs_vehicle
     # [plant]: every run gets its effects; its error_* act on top of the run's vehicle
     template, errors = plant_from_config(cfg), plant_errors(cfg)
-    plant_vehicle = vehicle if perturbed else None
-    plant_kw = dict(plant=template, plant_errors=errors if perturbed else None,
-                    controller=controller, params=params)
-    batch = run_batch(sc, opts, initial, plant_vehicle, chunk=mc.chunk,
-                      progress=progress, store=store, converge_tol=mc.converge_tol, **plant_kw)
+    perturbed = mc.perturbs_vehicle
+    runs = _Runs(initial=initial, plant_vehicle=vehicle if perturbed else None,
+                 kw=dict(plant=template, plant_errors=errors if perturbed else None,
+                         controller=controller, params=params))
+    batch = run_batch(cfg.scenario, opts, runs.initial, runs.plant_vehicle, chunk=mc.chunk,
+                      progress=progress, store=store, converge_tol=mc.converge_tol, **runs.kw)
     if template is not None:  # record the Table 1 each run's plant actually had
         vehicle = perturb_vehicle(vehicle, errors) if perturbed else jax.tree.map(
             lambda a, p: np.full(np.shape(a), p), vehicle, template.vehicle)
     summary = summarize_batch(batch)
     if not is_writer():  # several processes (jax.distributed): process 0 writes
         return summary
-
-    arrays = {f"initial_{f}": np.asarray(v) for f, v in initial._asdict().items()}
-    arrays.update({f"plant_{f}": np.asarray(v) for f, v in vehicle._asdict().items()})
-    arrays.update({f"final_{f}": np.asarray(v) for f, v in batch.final._asdict().items()})
-    arrays.update({f"metric_{k_}": v for k_, v in batch.metrics.items()})
-    arrays.update(status=batch.status, status_name=batch.status_names.astype(str),
-                  status_names=np.asarray(MC_STATUS), run_index=np.arange(batch.n),
-                  seed=np.asarray(mc.seed))
-    np.savez_compressed(out / "runs.npz", **arrays)
+    _write_runs(out / "runs.npz", initial, vehicle, batch, mc.seed)
     (out / "config.toml").write_text(to_toml(cfg.sections))
-
-    fig_s = 0.0
+    t0 = time.perf_counter()
     if figures:
-        t0 = time.perf_counter()
-        figs = out / "figures"
-        figs.mkdir(exist_ok=True)
-        k_traj = min(mc.n_trajectories, batch.n)
-        if k_traj:
-            se = save_every_for(batch.info["n_steps"], 500)
-            idx = np.arange(k_traj)
-            traj, _ = batch_trajectories(sc, opts, initial, plant_vehicle,
-                                         indices=idx, save_every=se, **plant_kw)
-            plot_spaghetti(sc.path, traj, batch.status_names[idx], figs / "spaghetti.png",
-                           title=f"first {k_traj} of {batch.n} runs")
-        plot_starts(sc.path, np.asarray(initial.x), np.asarray(initial.y),
-                    batch.status_names, figs / "starts.png")
-        finished = (batch.status == 0) | (batch.status == NOT_CONVERGED)
-        plot_metric_cdfs(batch.metrics, finished, figs / "metrics_cdf.png")
-        fig_s = time.perf_counter() - t0
-
+        _write_figures(out / "figures", cfg.scenario, opts, batch, runs, mc.n_trajectories)
     reasons = batch.reasons
     summary.update(
-        seed=mc.seed,
-        controller_type=cfg["controller"]["type"],
-        montecarlo=mc.section(),
-        sample_s=sample_s,
-        figures_s=fig_s,
-        wall_s=time.perf_counter() - t_start,
-        peak_rss_mib=_peak_rss_mib(),
+        seed=mc.seed, controller_type=cfg["controller"]["type"], montecarlo=mc.section(),
+        sample_s=sample_s, figures_s=time.perf_counter() - t0 if figures else 0.0,
+        wall_s=time.perf_counter() - t_start, peak_rss_mib=_peak_rss_mib(),
         jax_version=jax.__version__,
         diverged_examples=[{"run": int(i), "reason": reasons[i]}
                            for i in np.flatnonzero(batch.diverged)[:20]],
@@ -160,6 +131,46 @@ def montecarlo_job(cfg, outdir, *, n=None, seed=None, chunk=None, precision=None
           f"device(s), compile {summary['compile_s']:.1f} s, wall {summary['wall_s']:.1f} s "
           f"-> {out}")
     return summary
+
+
+class _Runs(NamedTuple):
+    """The per-run inputs of the batch and the arguments that choose its plants and
+    controller (shared by the batch and the re-run of its first trajectories)."""
+
+    initial: Any
+    plant_vehicle: Any
+    kw: dict
+
+
+def _write_runs(path, initial, vehicle, batch, seed) -> None:
+    """``runs.npz``: the sampled inputs, each run's plant Table 1, the per-run final
+    states, metrics and status."""
+    arrays = {f"initial_{f}": np.asarray(v) for f, v in initial._asdict().items()}
+    arrays.update({f"plant_{f}": np.asarray(v) for f, v in vehicle._asdict().items()})
+    arrays.update({f"final_{f}": np.asarray(v) for f, v in batch.final._asdict().items()})
+    arrays.update({f"metric_{k_}": v for k_, v in batch.metrics.items()})
+    arrays.update(status=batch.status, status_name=batch.status_names.astype(str),
+                  status_names=np.asarray(MC_STATUS), run_index=np.arange(batch.n),
+                  seed=np.asarray(seed))
+    np.savez_compressed(path, **arrays)
+
+
+def _write_figures(figs, sc, opts, batch, runs: _Runs, n_trajectories: int) -> None:
+    """The spaghetti plot of the first runs (re-run with saved trajectories), the start
+    positions by status and the metric CDFs."""
+    figs.mkdir(exist_ok=True)
+    k_traj = min(n_trajectories, batch.n)
+    if k_traj:
+        se = save_every_for(batch.info["n_steps"], 500)
+        idx = np.arange(k_traj)
+        traj, _ = batch_trajectories(sc, opts, runs.initial, runs.plant_vehicle, indices=idx,
+                                     save_every=se, **runs.kw)
+        plot_spaghetti(sc.path, traj, batch.status_names[idx], figs / "spaghetti.png",
+                       title=f"first {k_traj} of {batch.n} runs")
+    plot_starts(sc.path, np.asarray(runs.initial.x), np.asarray(runs.initial.y),
+                batch.status_names, figs / "starts.png")
+    finished = (batch.status == 0) | (batch.status == NOT_CONVERGED)
+    plot_metric_cdfs(batch.metrics, finished, figs / "metrics_cdf.png")
 
 
 def _json_default(o):
