@@ -208,7 +208,7 @@ def _sharded(fn, devices: tuple):
     """
     if len(devices) == 1:
         return fn
-    return shard_runs(fn, devices, (P(), P("batch"), P(), P()))[0]
+    return shard_runs(fn, devices, (P(), P("batch"), P(), P())).fn
 
 
 def _mean_grad(grads, t: RunTerms, weights, obj):
@@ -300,7 +300,7 @@ def _population_sharded(fn, devices: tuple):
     ``devices``; the caller picks a device count that divides ``P*B``."""
     if len(devices) == 1:
         return fn
-    return shard_runs(fn, devices, (P("batch"), P("batch"), P(), P()))[0]
+    return shard_runs(fn, devices, (P("batch"), P("batch"), P(), P())).fn
 
 
 def _arrays(theta):

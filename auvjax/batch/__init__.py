@@ -14,11 +14,14 @@ from .devices import fetch_batch as fetch_batch
 from .devices import init_distributed as init_distributed
 from .devices import is_writer as is_writer
 from .devices import set_cpu_devices as set_cpu_devices
+from .devices import ShardedRuns as ShardedRuns
 from .devices import shard_runs as shard_runs
+from .plants import PlantContext as PlantContext
 from .plants import plant_context as plant_context
 from .plants import plant_of_run as plant_of_run
 from .run import BatchResult as BatchResult
 from .run import RunOutcome as RunOutcome
+from .run import Trajectories as Trajectories
 from .run import batch_trajectories as batch_trajectories
 from .run import run_batch as run_batch
 from .sampling import MonteCarlo as MonteCarlo

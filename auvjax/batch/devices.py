@@ -22,13 +22,13 @@ from __future__ import annotations
 import os
 import signal
 import warnings
-from typing import Optional
+from typing import Any, NamedTuple, Optional
 
 import jax
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
 
-__all__ = ["DEFAULT_MAX_CHUNK", "VECTOR_WIDTHS", "batch_jit", "cpu_vector_width",
+__all__ = ["ShardedRuns", "DEFAULT_MAX_CHUNK", "VECTOR_WIDTHS", "batch_jit", "cpu_vector_width",
            "resolve_devices", "batch_devices", "auto_chunk", "shard_runs", "put_batch",
            "fetch_batch", "default_cpu_devices", "set_cpu_devices", "init_distributed",
            "is_writer"]
@@ -117,9 +117,16 @@ def auto_chunk(n: int, ndev: int, max_chunk: int = DEFAULT_MAX_CHUNK) -> int:
     return -(-c // ndev) * ndev
 
 
-def shard_runs(fn, devices, in_specs):
+class ShardedRuns(NamedTuple):
+    """A function split over a device mesh (:func:`shard_runs`) and that mesh."""
+
+    fn: Any
+    mesh: Mesh
+
+
+def shard_runs(fn, devices, in_specs) -> ShardedRuns:
     """``fn`` with the leading (run) axis of its outputs, and of the inputs whose spec
-    is ``P("batch")``, split over ``devices``; returns ``(sharded fn, mesh)``.
+    is ``P("batch")``, split over ``devices``; returns :class:`ShardedRuns`.
 
     Independent runs: each device runs its slice, no collective at all; ``shard_map``
     makes that layout explicit. The core's loop carry starts from constants (step
@@ -128,8 +135,8 @@ def shard_runs(fn, devices, in_specs):
     batch and the tuner's cost.
     """
     mesh = Mesh(np.asarray(devices), ("batch",))
-    return jax.shard_map(fn, mesh=mesh, in_specs=in_specs, out_specs=P("batch"),
-                         check_vma=False), mesh
+    return ShardedRuns(jax.shard_map(fn, mesh=mesh, in_specs=in_specs, out_specs=P("batch"),
+                                     check_vma=False), mesh)
 
 
 def put_batch(a, mesh):

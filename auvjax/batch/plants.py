@@ -3,12 +3,14 @@ tuner, and the one check of its arguments."""
 
 from __future__ import annotations
 
+from typing import Any, NamedTuple
+
 from .._options import cast
 from ..plants.base import check_is_plant
 from ..plants.nominal import NominalPlant
 from ..plants.realistic import RealisticPlant, perturb_vehicle
 
-__all__ = ["plant_of_run", "plant_context"]
+__all__ = ["PlantContext", "plant_of_run", "plant_context"]
 
 
 def plant_of_run(template, errors, vehicle):
@@ -29,9 +31,17 @@ def plant_of_run(template, errors, vehicle):
     return template.replace(vehicle=perturb_vehicle(vehicle, errors or {}))
 
 
-def plant_context(plant, plant_errors, per_run_vehicles: bool, dt, dtype):
-    """Validate batch plant arguments before tracing; return ``(template, errors)`` cast
-    to ``dtype`` for :func:`plant_of_run` (``(None, None)``: exact model).
+class PlantContext(NamedTuple):
+    """The plant arguments of a batch, checked and cast (:func:`plant_context`): the
+    template and the relative errors of :func:`plant_of_run`."""
+
+    template: Any
+    errors: Any
+
+
+def plant_context(plant, plant_errors, per_run_vehicles: bool, dt, dtype) -> PlantContext:
+    """Validate batch plant arguments before tracing; return the :class:`PlantContext`
+    cast to ``dtype`` for :func:`plant_of_run` (``(None, None)``: exact model).
 
     ``plant``: ``None``, any :class:`auvjax.Plant` that every run drives (without
     ``per_run_vehicles``), or a :class:`auvjax.RealisticPlant` template whose vehicle
@@ -45,7 +55,7 @@ def plant_context(plant, plant_errors, per_run_vehicles: bool, dt, dtype):
         if plant_errors:
             raise ValueError("plant_errors: given without a plant template (pass plant=, "
                              "e.g. auvjax.plant_from_config(cfg))")
-        return None, None
+        return PlantContext(None, None)
     check_is_plant(plant)
     if per_run_vehicles and not isinstance(plant, RealisticPlant):
         raise ValueError(f"plant: expected an auvjax.RealisticPlant template (its vehicle is "
@@ -57,4 +67,4 @@ def plant_context(plant, plant_errors, per_run_vehicles: bool, dt, dtype):
     if errors:
         perturb_vehicle(plant.vehicle, errors)  # names checked before tracing
     plant.check(dt)
-    return cast(plant, dtype), cast(errors, dtype)
+    return PlantContext(cast(plant, dtype), cast(errors, dtype))

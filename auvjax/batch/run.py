@@ -40,7 +40,7 @@ from ..plants.realistic import RealisticPlant
 from .devices import auto_chunk, batch_jit, fetch_batch, put_batch, resolve_devices, shard_runs
 from .plants import plant_context, plant_of_run
 
-__all__ = ["BatchResult", "run_batch", "batch_trajectories"]
+__all__ = ["BatchResult", "RunOutcome", "Trajectories", "run_batch", "batch_trajectories"]
 
 
 class BatchResult(NamedTuple):
@@ -113,6 +113,13 @@ class RunOutcome(NamedTuple):
     final: State
 
 
+class Trajectories(NamedTuple):
+    """Saved trajectories of some runs of a batch (:func:`batch_trajectories`)."""
+
+    trajectory: Any
+    status: np.ndarray
+
+
 class _Plan(NamedTuple):
     """The checked inputs of a batch (:func:`_plan`)."""
 
@@ -159,8 +166,8 @@ def _batch_program(opts: SimOptions, controller, devices: tuple, with_vehicle: b
                                                           *pc),
                         in_axes=(None, None, None, 0))
         specs = (P(), P(), P(), P("batch"))
-    fn, mesh = shard_runs(body, devices, specs)
-    return batch_jit(fn), mesh
+    sharded = shard_runs(body, devices, specs)
+    return sharded._replace(fn=batch_jit(sharded.fn))
 
 
 def _batch_size(initial, plant_vehicle) -> int:
@@ -293,7 +300,7 @@ def run_batch(scenario: Scenario, options: SimOptions, initial: State,
     plan = _plan(scenario, options, initial, plant_vehicle, plant, plant_errors, chunk,
                  devices, converge_tol, controller, params)
     fn, mesh = _batch_program(plan.opts, plan.controller, plan.devices,
-                              plant_vehicle is not None)
+                              plant_vehicle is not None)  # a ShardedRuns
     shared = (cast(scenario._replace(initial=_ZERO_STATE), plan.dtype),
               cast(plan.params, plan.dtype), plan.plant_ctx)
     if jax.process_count() == 1:
@@ -346,10 +353,10 @@ def batch_trajectories(scenario: Scenario, options: SimOptions, initial: State,
     """Decimated trajectories of a subset of a batch (for plots); the plant and
     controller arguments are those of :func:`run_batch`.
 
-    Returns ``(trajectory, status)``: the controller's trajectory record (an
-    :class:`auvjax.PaperTrajectory` for the paper's controller) of NumPy arrays with
-    leaves of shape ``(k, n_steps / save_every + 1)`` and the core status of each run.
-    Values after a divergence repeat the last valid state.
+    Returns :class:`Trajectories` ``(trajectory, status)``: the controller's trajectory
+    record (an :class:`auvjax.PaperTrajectory` for the paper's controller) of NumPy
+    arrays with leaves of shape ``(k, n_steps / save_every + 1)`` and the core status of
+    each run. Values after a divergence repeat the last valid state.
     """
     n = int(np.shape(jax.tree_util.tree_leaves(initial)[0])[0])
     idx = np.arange(n) if indices is None else np.asarray(indices, dtype=int)
@@ -370,4 +377,4 @@ def batch_trajectories(scenario: Scenario, options: SimOptions, initial: State,
     args = (sc, cast(params, dtype), plant_ctx, take(initial))
     args += () if plant_vehicle is None else (take(plant_vehicle),)
     traj, status = jax.device_get(fn(*args))
-    return traj, np.asarray(status)
+    return Trajectories(traj, np.asarray(status))
