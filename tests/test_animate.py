@@ -1,4 +1,4 @@
-"""``auvjax animate`` and :func:`auvjax.animate.animate_runs`.
+"""``auvjax animate`` and :func:`auvjax.plots.animate.animate_runs`.
 
 One short batched simulation (2 runs, 6 s) is shared by every test; the GIFs are read
 back with PIL (frame count, pixel size, frames that actually change).
@@ -14,7 +14,7 @@ from PIL import Image
 
 import auvjax as aj
 from auvjax import load_config, to_toml
-from auvjax.animate import DPI, _FIGSIZE, animate_runs, frame_indices, guidance_points
+from auvjax.plots.animate import DPI, _FIGSIZE, animate_runs, frame_indices, guidance_points
 from auvjax.cli import main
 
 OPTS = aj.SimOptions(dt=0.01, horizon=6.0, save_every=10, precision="float64")

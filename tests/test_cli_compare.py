@@ -16,6 +16,7 @@ import pytest
 
 import auvjax as aj
 from auvjax.cli import main
+from auvjax.reports import COMPARE_MODES
 
 MODES = ("transition", "switch", "under", "full")
 
@@ -32,7 +33,7 @@ def compared(tmp_path_factory):
 
 def test_all_four_modes_are_run_and_written(compared):
     d, data = compared
-    assert tuple(data) == MODES == aj.COMPARE_MODES
+    assert tuple(data) == MODES == COMPARE_MODES
     md = (d / "compare.md").read_text()
     for m in MODES:
         assert f"`{m}`" in md
@@ -56,7 +57,8 @@ def test_metrics_match_a_direct_simulation(compared):
     _, data = compared
     cfg = aj.load_config(overrides=["sim.horizon=20.0"])
     for m in ("under", "full"):
-        sol = aj.simulate(cfg.scenario, dataclasses.replace(cfg.sim, mode=m))
+        ctl = dataclasses.replace(cfg.controller, mode=m)
+        sol = aj.simulate(cfg.scenario, cfg.sim, controller=ctl, params=cfg.params)
         ref = aj.compare_metrics(sol, 20.0)
         for k in ("ise_x_e", "ise_y_e", "ise_psi_e", "effort_u", "effort_v", "effort_r",
                   "final_abs_y_e"):

@@ -31,11 +31,16 @@ COMMANDS = {
 }
 
 
+#: Compiled while a configuration is validated, by design: ``load_config`` runs the
+#: controller's check, whose RK4 stiffness check evaluates the initial y_e on the path.
+VALIDATION_COMPILES = ("jit(_initial_y_e)",)
+
+
 @pytest.fixture
 def compiles():
     n = []
     listener = lambda event, duration, **kw: n.append(event) if event.endswith(
-        "backend_compile_duration") else None
+        "backend_compile_duration") and kw.get("fun_name") not in VALIDATION_COMPILES else None
     jax.monitoring.register_event_duration_secs_listener(listener)
     yield n
     jax.monitoring.unregister_event_duration_listener(listener)

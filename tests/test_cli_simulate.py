@@ -19,7 +19,8 @@ import numpy as np
 import pytest
 
 import auvjax as aj
-from auvjax import SCHEMA, summarize, transition_speeds
+from auvjax import SCHEMA, summarize_run
+from auvjax.controllers.paper import transition_factor, transition_speeds
 from auvjax.cli import main
 from _pkg import subprocess_env
 
@@ -102,7 +103,7 @@ def test_outputs_written(runs):
 
 def test_npz_holds_every_trajectory_field_in_float64(runs):
     _, arrays = _load(runs["paper"][0])
-    assert set(arrays) == set(aj.Trajectory._fields)
+    assert set(arrays) == set(aj.PaperTrajectory._fields)
     n = round(HORIZON / 0.01) // 10 + 1
     for k, a in arrays.items():
         assert a.shape == (n,), k
@@ -301,14 +302,14 @@ def test_unreadable_config_file_refused(tmp_path, capsys, compiles):
 def _fake_solution(t, u, f, status=0, t_end=None, **metrics):
     """A Solution built from NumPy arrays (no simulation): u, f given, the rest zero."""
     n = len(t)
-    fields = {k: np.zeros(n) for k in aj.Trajectory._fields}
+    fields = {k: np.zeros(n) for k in aj.PaperTrajectory._fields}
     fields.update(t=t, u=u, f=f, beta=np.sin(t), tau_v=np.cos(t))
     m = {k: np.float64(0.0) for k in aj.Metrics._fields}
     m.update(V2_0=np.float64(2.0))
     m.update(metrics)
     final_out = types.SimpleNamespace(x_e=np.float64(0.1), y_e=np.float64(-0.2),
                                       psi_e=np.float64(0.3))
-    return aj.Solution(aj.Trajectory(**fields), None, final_out, np.int32(status),
+    return aj.Solution(aj.PaperTrajectory(**fields), None, final_out, np.int32(status),
                        np.float64(t[-1] if t_end is None else t_end), aj.Metrics(**m))
 
 
@@ -317,9 +318,9 @@ def test_summarize_interpolates_threshold_crossings(k_u):
     # u linear in t: the interpolated crossings of the (29) thresholds are exact
     t = np.arange(0.0, 30.0, 0.7)
     u = 0.1 + 0.1 * t
-    sc = aj.paper_scenario()._replace(gains=aj.Gains(k_u=k_u))
-    f = np.asarray(aj.transition_factor(u, sc.transition, k_u))
-    s = summarize(_fake_solution(t, u, f), sc)
+    params = aj.PaperParams(gains=aj.Gains(k_u=k_u))
+    f = np.asarray(transition_factor(u, params.transition, k_u))
+    s = summarize_run(_fake_solution(t, u, f), params=params)
     lo, hi = transition_speeds(0.5, 1.5, k_u)
     assert s["transition"]["start"] == pytest.approx((lo - 0.1) / 0.1, abs=1e-9)
     assert s["transition"]["end"] == pytest.approx((hi - 0.1) / 0.1, abs=1e-9)
@@ -329,19 +330,18 @@ def test_summarize_interpolates_threshold_crossings(k_u):
 def test_summarize_modes_and_json_safety():
     t = np.linspace(0.0, 10.0, 11)
     u = 0.1 + 0.2 * t
-    sc = aj.paper_scenario()
-    full = summarize(_fake_solution(t, u, np.zeros_like(t)), sc, aj.SimOptions(mode="full"))
+    full = summarize_run(_fake_solution(t, u, np.zeros_like(t)), aj.PaperController(mode="full"))
     assert full["transition"]["start"] is None and full["transition"]["end"] is None
-    under = summarize(_fake_solution(t, u, np.ones_like(t)), sc, aj.SimOptions(mode="under"))
+    under = summarize_run(_fake_solution(t, u, np.ones_like(t)), aj.PaperController(mode="under"))
     assert under["transition"]["start"] == 0.0 and under["transition"]["end"] == 0.0
     # a hard switch at sqrt(u1 u2): f jumps 0 -> 1 between the bracketing samples
     f = (u >= math.sqrt(0.75)).astype(float)
-    sw = summarize(_fake_solution(t, u, f), sc, aj.SimOptions(mode="switch"))
+    sw = summarize_run(_fake_solution(t, u, f), aj.PaperController(mode="switch"))
     assert sw["transition"]["start"] == pytest.approx((math.sqrt(0.75) - 0.1) / 0.2, abs=1e-12)
     assert sw["transition"]["end"] == sw["transition"]["start"]
     # NaN/inf never reach the summary; samples after t_end are ignored
-    bad = summarize(_fake_solution(t, u, np.zeros_like(t), status=1, t_end=4.0,
-                                   max_dV2=np.float64(np.nan), V2_0=np.float64(np.inf)), sc)
+    bad = summarize_run(_fake_solution(t, u, np.zeros_like(t), status=1, t_end=4.0,
+                                       max_dV2=np.float64(np.nan), V2_0=np.float64(np.inf)))
     assert bad["diverged"] is True and bad["status"] == "non_finite"
     assert bad["max_dV2"]["abs"] is None and bad["max_dV2"]["V2_0"] is None
     assert bad["max_abs_tau"]["tau_v"] == pytest.approx(np.max(np.abs(np.cos(t[t <= 4]))))

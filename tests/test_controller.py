@@ -10,9 +10,11 @@ import pytest
 
 import auvjax as aj
 from auvjax._simulate import _rk4, closed_loop_rhs  # the integrator, beside its tests
+from auvjax.controllers.paper import control, tau_v_full, yaw_reference
 
 SC = aj.paper_scenario()
 PLANT = aj.NominalPlant(SC.vehicle)
+CP = aj.PaperController().default_params(SC)  # the paper's parameters
 SAMPLE_TIMES = (1.0, 5.0, 8.0, 20.0, 35.0, 50.0, 60.0, 90.0)  # FA, transition, UA, U-turn
 
 
@@ -29,12 +31,12 @@ def _fd_along_flow(q, h, mode="transition"):
     rhs = partial(closed_loop_rhs, sc=SC, plant=PLANT, controller=aj.PaperController(mode))
 
     def signals(z):
-        out = aj.control(z[0], SC.controller(), SC.path, mode)
+        out = control(z[0], CP, SC.path, mode)
         return jnp.stack([out.r_d, out.psi_los, out.beta, out.s_dot, out.V2])
 
     zp, _ = _rk4(rhs, 0.0, (q, (), ()), h)
     zm, _ = _rk4(rhs, 0.0, (q, (), ()), -h)
-    out = aj.control(q, SC.controller(), SC.path, mode)
+    out = control(q, CP, SC.path, mode)
     fd = (signals(zp) - signals(zm)) / (2 * h)
     exact = jnp.stack([out.r_d_dot, out.psi_los_dot, out.beta_dot, out.s_ddot, out.V2_dot])
     return fd, exact
@@ -77,12 +79,12 @@ def test_rates_nonvacuous(flow_checks):
 
 @jax.jit
 def _law_checks(qi):
-    g, vp = SC.gains, SC.vehicle
-    out = aj.control(qi, SC.controller(), SC.path, "transition")
+    g, vp = CP.gains, SC.vehicle
+    out = control(qi, CP, SC.path, "transition")
     _, _, r_dot = aj.body_accelerations(vp, qi.u, qi.v, qi.r, out.tau_u, out.tau_v, out.tau_r)
     r_dot_law = out.r_d_dot - g.k3 * (qi.r - out.r_d) - (out.psi_e - out.psi_los)
     a_autodiff = jax.grad(
-        lambda r: aj.yaw_reference(qi._replace(r=r), SC.controller(), SC.path, "transition")[0][0]
+        lambda r: yaw_reference(qi._replace(r=r), CP, SC.path, "transition")[0][0]
     )(qi.r)
     a_closed = out.f * vp.m_u / vp.m_v * jnp.cos(out.beta) ** 2
     return r_dot, r_dot_law, a_autodiff, a_closed
@@ -114,7 +116,7 @@ def test_tau_v2_is_exact_sway_force():
         u, v, r = rng.uniform(0.1, 2.0), rng.uniform(-0.8, 0.8), rng.uniform(-0.5, 0.5)
         tau_u = rng.uniform(-200, 200)
         target = rng.uniform(-1, 1)
-        tv = aj.tau_v_full(vp, np.hypot(u, v), np.arctan2(v, u), r, tau_u, target)
+        tv = tau_v_full(vp, np.hypot(u, v), np.arctan2(v, u), r, tau_u, target)
         # independent: beta_dot = (u v_dot - v u_dot)/v_t^2 = target  -> solve for tau_v
         u_dot = (tau_u + vp.m_v * v * r - vp.d_u(u) * u) / vp.m_u
         v_dot_needed = (target * (u * u + v * v) + v * u_dot) / u
@@ -134,8 +136,8 @@ def test_lyapunov_rate_is_negative(paper_run):
 
 @partial(jax.jit, static_argnames="mode")
 def _both_derivatives(q, cp, path, mode):
-    a = aj.control(q, cp, path, mode, "analytic")
-    b = aj.control(q, cp, path, mode, "autodiff")
+    a = control(q, cp, path, mode, "analytic")
+    b = control(q, cp, path, mode, "autodiff")
     return a, b
 
 
@@ -171,13 +173,13 @@ def test_analytic_rates_equal_autodiff(mode, path_name):
     q = _random_states(64, seed=7, path=path)
     rng = np.random.default_rng(11)
     variants = [
-        SC.controller(),
-        SC.controller()._replace(abs_eps=0.05, reference=aj.Reference(2.0, 0.2)),
-        SC.controller()._replace(gains=aj.Gains(*(np.array(aj.Gains()) * rng.uniform(0.3, 3, 7)))),
+        CP,
+        CP._replace(abs_eps=0.05, reference=aj.Reference(2.0, 0.2)),
+        CP._replace(gains=aj.Gains(*(np.array(aj.Gains()) * rng.uniform(0.3, 3, 7)))),
     ]
     for cp in variants:
         a, b = jax.vmap(lambda qi: _both_derivatives(qi, cp, path, mode))(q)
-        for name in aj.ControlOutput._fields:
+        for name in aj.PaperSignals._fields:
             x, y = np.asarray(getattr(a, name)), np.asarray(getattr(b, name))
             np.testing.assert_allclose(x, y, rtol=1e-10, atol=1e-10 * max(1.0, np.abs(y).max()),
                                        err_msg=f"{name} ({mode}, {path_name})")
@@ -190,7 +192,7 @@ def test_under_flag_is_the_under_mode(paper_run, derivatives):
     false, for every output, at states in all three regimes (FA, transition, UA)."""
     q = _states_at(paper_run, SAMPLE_TIMES)
     b = jnp.asarray([i % 2 == 0 for i in range(len(SAMPLE_TIMES))])
-    ctl = lambda qi, m, u=None: aj.control(qi, SC.controller(), SC.path, m, derivatives, u)
+    ctl = lambda qi, m, u=None: control(qi, CP, SC.path, m, derivatives, u)
 
     @jax.jit
     def outs(q, b):
@@ -201,7 +203,7 @@ def test_under_flag_is_the_under_mode(paper_run, derivatives):
     flagged, under, trans = jax.tree.map(np.asarray, outs(q, b))
     f = np.asarray(trans.f)
     assert np.any(f[np.asarray(b)] < 1.0)  # not vacuous: the flag changes something there
-    for name in aj.ControlOutput._fields:
+    for name in aj.PaperSignals._fields:
         got, u, t = (getattr(o, name) for o in (flagged, under, trans))
         want = np.where(np.asarray(b), u, t)
         # to round-off: the two programs fuse differently, and XLA contracts the

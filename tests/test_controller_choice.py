@@ -19,8 +19,9 @@ import pytest
 
 import auvjax as aj
 from auvjax.cli import main
-from auvjax.controllers.ilos_pid import ILOSPIDController, ILOSPIDParams
-from auvjax.controllers.paper_current import PaperCurrentController, PaperCurrentParams
+from auvjax import ILOSPIDController, ILOSPIDParams, PaperCurrentController, PaperCurrentParams
+from auvjax.config import CONTROLLERS
+from auvjax.reports import tail_window
 
 HORIZON = 5.0
 SHORT = ["--set", f"sim.horizon={HORIZON}"]
@@ -50,42 +51,39 @@ def compiles():
 def test_default_is_the_paper_controller_as_before():
     cfg = aj.load_config()
     assert cfg["controller"] == {"type": "paper"}
-    c = aj.controller_from_config(cfg)
-    assert type(c) is aj.PaperController and c == aj.PaperController.from_options(cfg.sim)
+    c = cfg.controller
+    assert type(c) is aj.PaperController and c == aj.PaperController()
+    assert cfg.params == aj.PaperController().default_params(cfg.scenario)
     under = aj.load_config(overrides=["sim.mode=under", "sim.derivatives=autodiff"])
-    assert aj.controller_from_config(under) == aj.PaperController("under", "autodiff")
-    assert under.sim.mode == "under"  # the paper's options are untouched
+    assert under.controller == aj.PaperController("under", "autodiff")
+    assert under["sim"]["mode"] == "under"  # the paper's options are untouched
 
 
 def test_type_selects_the_controller_and_its_sim_choices():
     pc = aj.load_config(overrides=["controller.type=paper-current", "sim.mode=under"])
-    assert aj.controller_from_config(pc) == PaperCurrentController(mode="under")
-    # the options keep the default mode: they configure only the default controller
-    assert pc.sim.mode == aj.SimOptions.mode
+    assert pc.controller == PaperCurrentController(mode="under")
     il = aj.load_config(doc={"controller": {"type": "ilos-pid"}})
-    assert aj.controller_from_config(il) == ILOSPIDController()
+    assert il.controller == ILOSPIDController()
     assert il["controller"] == {"type": "ilos-pid", **{
         k: float(v) for k, v in ILOSPIDParams._field_defaults.items()
-        if k in aj.CONTROLLERS["ilos-pid"].keys}}
+        if k in CONTROLLERS["ilos-pid"].own_keys}}
 
 
 def test_keys_from_toml_and_set_reach_the_parameters(tmp_path):
     f = tmp_path / "c.toml"
     f.write_text('[controller]\ntype = "paper-current"\ngamma = 0.03\n')
     cfg = aj.load_config(files=[f], overrides=["gains.k2=7.0"])
-    c = aj.controller_from_config(cfg)
-    p = c.default_params(cfg.scenario)
+    assert cfg.controller == PaperCurrentController()
+    p = cfg.params
     assert isinstance(p, PaperCurrentParams) and p.gamma == 0.03
     assert p.paper.gains.k2 == 7.0  # the paper's gains stay in [gains]
     cfg2 = aj.load_config(files=[f], overrides=["controller.gamma=0.07"])  # --set wins
-    assert aj.controller_from_config(cfg2).default_params(cfg2.scenario).gamma == 0.07
-    # explicit params still win over the configured defaults
-    assert aj.Configured(PaperCurrentController(), (("gamma", 0.5),)).default_params(
-        cfg.scenario).gamma == 0.5
-    # a key at its default leaves the registered controller unwrapped
+    assert cfg2.params.gamma == 0.07
+    # a key at its default: the registered controller and its default parameters
     same = aj.load_config(overrides=["controller.type=paper-current",
                                      f"controller.gamma={PaperCurrentParams().gamma!r}"])
-    assert aj.controller_from_config(same) == PaperCurrentController()
+    assert same.controller == PaperCurrentController()
+    assert same.params == PaperCurrentController().default_params(same.scenario)
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -93,10 +91,10 @@ def test_resolved_config_round_trips(name):
     cfg = aj.load_config(overrides=[f"controller.type={name}"])
     text = aj.to_toml(cfg.sections)
     doc = tomllib.loads(text)
-    assert set(doc["controller"]) == {"type", *aj.CONTROLLERS[name].keys}
+    assert set(doc["controller"]) == {"type", *CONTROLLERS[name].own_keys}
     again = aj.load_config(doc=doc)
     assert again.sections == cfg.sections
-    assert aj.controller_from_config(again) == aj.controller_from_config(cfg)
+    assert again.controller == cfg.controller and again.params == cfg.params
 
 
 BAD = [
@@ -147,7 +145,7 @@ def test_controllers_command_lists_every_parameter():
     assert rc == 0
     for name, params in (("paper-current", PaperCurrentParams), ("ilos-pid", ILOSPIDParams)):
         assert name in out
-        for k in aj.CONTROLLERS[name].keys:
+        for k in CONTROLLERS[name].own_keys:
             assert f"{k}={params._field_defaults[k]:g}" in out
     assert "paper" in out and "[gains]" in out
 
@@ -161,7 +159,7 @@ def test_controllers_show_prints_a_loadable_section(name):
                                                      block.splitlines()))
     cfg = aj.load_config(doc=doc)  # what it prints is a valid section at the defaults
     assert cfg["controller"] == aj.load_config(overrides=[f"controller.type={name}"])["controller"]
-    for key, doc_line in aj.CONTROLLERS[name].keys.items():
+    for key, doc_line in CONTROLLERS[name].own_keys.items():
         assert key in doc["controller"] and doc_line.split()[0] in out
     if name == "paper":
         assert "k2 = 10.0" in out  # the gains it reads, with their defaults
@@ -205,11 +203,12 @@ def test_compare_controllers_writes_the_metrics_per_controller(compared):
 def test_compare_metrics_come_from_the_run(compared, name):
     _, res = compared
     cfg = aj.load_config(overrides=[f"sim.horizon={HORIZON}"])
-    controller = aj.controllers_from_config(cfg, [name])[name]
-    sol = aj.simulate(cfg.scenario, cfg.sim, controller=controller)  # same program
+    controller, params = aj.controllers_from_config(cfg, [name])[name]
+    sol = aj.simulate(cfg.scenario, cfg.sim, controller=controller,
+                      params=params)  # same program
     tr = jax.tree.map(np.asarray, sol.trajectory)
     r = res[name]
-    window = aj.tail_window(HORIZON)
+    window = tail_window(HORIZON)
     assert window == pytest.approx(HORIZON / 3)
     tail = tr.t >= HORIZON - window - 1e-9
     assert r["tail_max_abs_y_e"] == pytest.approx(np.max(np.abs(tr.y_e[tail])), rel=1e-12)
@@ -221,10 +220,10 @@ def test_compare_metrics_come_from_the_run(compared, name):
 
 
 def _solution(t, y_e, u, t_end=None):
-    """A Solution of NumPy arrays (no simulation): a BasicTrajectory with ``y_e``, ``u``
+    """A Solution of NumPy arrays (no simulation): a Trajectory with ``y_e``, ``u``
     given, tau_u = 10 u, tau_r = -y_e, produced forces half the commanded ones."""
     z = np.zeros_like(t)
-    tr = aj.BasicTrajectory(**{**{k: z for k in aj.BasicTrajectory._fields}, "signals": ()})
+    tr = aj.Trajectory(**{**{k: z for k in aj.Trajectory._fields}, "signals": ()})
     tr = tr._replace(t=t, y_e=y_e, u=u, tau_u=10 * u, tau_r=-y_e, tau_u_act=5 * u,
                      tau_r_act=-0.5 * y_e)
     m = aj.Metrics(**{k: np.float64(0.0) for k in aj.Metrics._fields})
@@ -245,7 +244,7 @@ def test_late_window_metric_on_a_known_signal(T):
     y_e = np.exp(-t / 10.0) + bump(T - window - 10.0, 0.5) + bump(tp, 0.3)
     u = 2.0 - np.exp(-t)
     r = aj.compare_metrics(_solution(t, y_e, u), T)
-    assert r["tail_window_s"] == window == aj.tail_window(T)
+    assert r["tail_window_s"] == window == tail_window(T)
     assert r["tail_max_abs_y_e"] == pytest.approx(0.3 + np.exp(-tp / 10.0), rel=1e-9)
     assert r["tail_max_abs_y_e"] > 10 * abs(y_e[-1])
     assert r["final_abs_y_e"] == pytest.approx(abs(y_e[-1]), rel=1e-15)
@@ -347,7 +346,7 @@ def test_tune_a_non_paper_controller_by_name(tmp_path):
     report = json.loads((out / "gains.json").read_text())
     assert report["tuned"] == ["Delta", "omega_n"]
     cfg = aj.load_config(files=[out / "gains.toml"])
-    p = aj.controller_from_config(cfg).default_params(cfg.scenario)
+    p = cfg.params
     assert isinstance(p, ILOSPIDParams)
     assert p.Delta == secs["controller"]["Delta"] and p.omega_n == secs["controller"]["omega_n"]
     assert p.sigma == ILOSPIDParams().sigma  # an untuned key keeps its default

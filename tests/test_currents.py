@@ -9,7 +9,8 @@ import pytest
 import auvjax as aj
 from auvjax._vehicle import body_accelerations, current_forces
 from auvjax.controllers.ilos_pid import ILOSPIDController, heading_gains, surge_gains
-from auvjax.controllers.paper_current import PaperCurrentController
+from auvjax.config import scenario_file
+from auvjax.controllers.paper import PaperCurrentController
 
 #: weight of the estimation error in the augmented Lyapunov function (docs/currents.md)
 KAPPA = 1000.0
@@ -18,7 +19,7 @@ OPTS = aj.SimOptions(horizon=20.0, save_every=10, precision="float64")
 
 
 def _scenario_and_plant(name):
-    cfg = aj.load_config(files=[aj.scenario_file(name)])
+    cfg = aj.load_config(files=[scenario_file(name)])
     return cfg.scenario, aj.plant_from_config(cfg)
 
 

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import auvjax as aj
+from auvjax.controllers.paper import shape_from_increments, sine_shape
 
 N_RANDOM = 24
 
@@ -37,9 +38,12 @@ def test_v2_never_increases_paper(paper_run):
 def test_v2_never_increases_random(mode):
     """>= 20 random starts (any heading, up to ~100 m off) with random positive gains."""
     ini, gains = _random_batch(seed=1)
-    opts = aj.SimOptions(horizon=60.0, save_every=None, mode=mode)
+    opts = aj.SimOptions(horizon=60.0, save_every=None)
     sc = aj.paper_scenario()
-    run = jax.jit(jax.vmap(lambda i, g: aj.simulate(sc._replace(initial=i, gains=g), opts)))
+    ctl = aj.PaperController(mode=mode)
+    run = jax.jit(jax.vmap(lambda i, g: aj.simulate(
+        sc._replace(initial=i), opts, controller=ctl,
+        params=aj.PaperParams(gains=g, vehicle=sc.vehicle))))
     sol = run(ini, gains)
     assert np.all(np.asarray(sol.status) == 0)
     rel = np.asarray(sol.metrics.max_dV2 / sol.metrics.V2_0)
@@ -59,9 +63,11 @@ def test_surge_closed_form(paper_run):
 @pytest.mark.parametrize("beta_d,v0", [(0.0, 0.05), (0.2, 0.0)])
 def test_sideslip_closed_form_full_actuation(beta_d, v0):
     sc = aj.paper_scenario()
-    sc = sc._replace(reference=sc.reference._replace(beta_d=beta_d),
-                     initial=sc.initial._replace(v=v0))
-    sol = aj.simulate(sc, aj.SimOptions(horizon=30.0, save_every=10, mode="full"))
+    sc = sc._replace(initial=sc.initial._replace(v=v0))
+    params = aj.PaperController().default_params(sc)
+    params = params._replace(reference=params.reference._replace(beta_d=beta_d))
+    sol = aj.simulate(sc, aj.SimOptions(horizon=30.0, save_every=10),
+                      controller=aj.PaperController(mode="full"), params=params)
     tr = sol.trajectory
     t, beta = np.asarray(tr.t), np.asarray(tr.beta)
     beta0 = np.arctan2(v0, sc.initial.u)
@@ -83,11 +89,14 @@ def test_v2_never_increases_spline_transition():
     wider thresholds, on the same random starts and gains."""
     ini, gains = _random_batch(seed=2)
     w = jnp.asarray(np.random.default_rng(5).uniform(-1.5, 1.5, 7))
-    shape = aj.shape_from_increments(w)
-    assert float(jnp.max(jnp.abs(shape - aj.sine_shape(0.4, 1.8, 8)))) > 0.05  # not the sine
-    sc = aj.paper_scenario()._replace(transition=aj.Transition(0.4, 1.8, shape=shape))
+    shape = shape_from_increments(w)
+    assert float(jnp.max(jnp.abs(shape - sine_shape(0.4, 1.8, 8)))) > 0.05  # not the sine
+    sc = aj.paper_scenario()
+    tr = aj.Transition(0.4, 1.8, shape=shape)
     opts = aj.SimOptions(horizon=60.0, save_every=None)
-    run = jax.jit(jax.vmap(lambda i, g: aj.simulate(sc._replace(initial=i, gains=g), opts)))
+    run = jax.jit(jax.vmap(lambda i, g: aj.simulate(
+        sc._replace(initial=i), opts,
+        params=aj.PaperParams(gains=g, transition=tr, vehicle=sc.vehicle))))
     sol = run(ini, gains)
     assert np.all(np.asarray(sol.status) == 0)
     rel = np.asarray(sol.metrics.max_dV2 / sol.metrics.V2_0)

@@ -20,12 +20,13 @@ import pytest
 from _two_devices import TwoDeviceRun
 
 import auvjax as aj
-from auvjax import MC_STATUS, TABLE1, check_montecarlo, run_batch, sample_runs
+from auvjax import MC_STATUS, TABLE1, MonteCarlo, run_batch, sample_runs
+from auvjax.batch import batch_jit, cpu_vector_width, plant_of_run
 from auvjax import summarize_batch as summarize
 
 N = 16
 SEED = 7
-MC = {"rel_all": 0.1, "rel_N_r": 0.3, "offset_max": 15.0, "u0_min": 0.1, "u0_max": 1.0}
+MC = MonteCarlo(rel_all=0.1, rel={"N_r": 0.3}, offset_max=15.0, u0_min=0.1, u0_max=1.0)
 OPTS = aj.SimOptions(dt=0.01, horizon=5.0, save_every=None, precision="float64")
 # two runs made to diverge: one beyond the error bound, one beyond RK4's stability
 BAD = {3: ("error_bound", 1500.0, 0.5), 5: ("stiff_step", 400.0, 1.0)}
@@ -77,8 +78,8 @@ def batch(two_device_proc):
 # ----------------------------------------------------------------------------- sampling
 def test_sampling_prefix_stable_and_within_ranges():
     sc = aj.paper_scenario()
-    mc = dict(MC, offset="range", offset_min=-12.0, offset_max=8.0, heading_min=-0.5,
-              heading_max=1.0)
+    mc = MC.replace(offset="range", offset_min=-12.0, offset_max=8.0, heading_min=-0.5,
+                    heading_max=1.0)
     ini, veh = sample_runs(jax.random.key(3), 24, sc, mc)
     ini8, veh8 = sample_runs(jax.random.key(3), 8, sc, mc)
     for a, b in zip(ini + veh, ini8 + veh8):  # run i depends only on fold_in(key, i)
@@ -104,7 +105,7 @@ def test_sampling_prefix_stable_and_within_ranges():
 
 def test_disc_sampling_is_an_annulus():
     sc = aj.paper_scenario()
-    ini, _ = sample_runs(jax.random.key(1), 64, sc, {"offset_min": 5.0, "offset_max": 9.0})
+    ini, _ = sample_runs(jax.random.key(1), 64, sc, MonteCarlo(offset_min=5.0, offset_max=9.0))
     p0 = aj.path_point(sc.path, 0.0)
     r = np.hypot(np.asarray(ini.x) - float(p0.x), np.asarray(ini.y) - float(p0.y))
     assert np.all((r >= 5.0 - 1e-9) & (r <= 9.0 + 1e-9))
@@ -117,7 +118,7 @@ def _hand_rk4(sc, plant):
     """The run re-integrated here: classical RK4 with a Python loop over the jitted
     closed-loop vector field (cheaper to compile than a second scanned loop), keeping
     the controller's signals at the start of every step."""
-    rhs = jax.jit(lambda t, z: aj.closed_loop_rhs(t, z, sc, plant, aj.PaperController(OPTS.mode)))
+    rhs = jax.jit(lambda t, z: aj.closed_loop_rhs(t, z, sc, plant, aj.PaperController()))
     dt, n = OPTS.dt, OPTS.n_steps
     z = (jax.tree.map(jnp.asarray, sc.initial), (), ())
     add = lambda a, k: jax.tree.map(lambda zi, ki: zi + a * ki, z, k)
@@ -134,7 +135,7 @@ def _hand_rk4(sc, plant):
         z = jax.tree.map(lambda zi, a, b, c, d: zi + dt * (a + 2 * b + 2 * c + d) / 6,
                          z, k1, k2, k3, k4)
     outs = jax.device_get([o for _, o in rows])
-    tr = {f: np.array([getattr(o.signals, f) for o in outs]) for f in aj.ControlOutput._fields}
+    tr = {f: np.array([getattr(o.signals, f) for o in outs]) for f in aj.PaperSignals._fields}
     tr["t"] = np.array([t for t, _ in rows])
     return type("Tr", (), tr), dt, n
 
@@ -182,7 +183,7 @@ def test_metrics_match_a_hand_computed_run(batch):
 
 def test_huge_dt_diverges_with_reason_and_summary_is_clean():
     sc = aj.paper_scenario()
-    ini, veh = sample_runs(jax.random.key(0), 4, sc, {"offset_max": 5.0})
+    ini, veh = sample_runs(jax.random.key(0), 4, sc, MonteCarlo(offset_max=5.0))
     # dt k2 = 4 > 2.8: beyond RK4's stability limit at the first step
     opts = aj.SimOptions(dt=0.4, horizon=4.0, save_every=None, precision="float64")
     b = run_batch(sc, opts, ini, veh, chunk=4, devices=1)
@@ -270,7 +271,7 @@ def test_plant_template_reaches_every_run(batch):
     assert summarize(b)["plant"] == "exact"
     for i in (0, 1):
         one = lambda t: jax.tree.map(lambda a: a[i], t)
-        plant = aj.plant_of_run(template, errors, one(veh))
+        plant = plant_of_run(template, errors, one(veh))
         assert float(plant.vehicle.N_r) == pytest.approx(float(veh.N_r[i]) * 1.2, rel=1e-15)
         sol = aj.simulate(sc._replace(initial=one(ini)), OPTS, plant)
         assert int(sol.status) == 0
@@ -342,15 +343,15 @@ def test_cli_runs_the_plant_section(tmp_path):
 )
 def test_bad_settings(bad, match):
     with pytest.raises(aj.ConfigError, match=match):
-        check_montecarlo(bad)
+        MonteCarlo.from_section(bad)
 
 
 def test_uncertainty_that_can_make_a_mass_nonpositive():
     # a (custom) vehicle with X_udot > 0: m_u = m - X_udot = 85 kg nominally, and
     # m (1 - 0.5) - X_udot < 0 at a corner of the box
     with pytest.raises(aj.ConfigError, match=r"rel_m/rel_X_udot: the plant's m_u .* <= 0"):
-        check_montecarlo({"rel_m": 0.5}, aj.VehicleParams(X_udot=100.0))
-    check_montecarlo({"rel_m": 0.4}, aj.VehicleParams(X_udot=100.0))  # 111 - 100 > 0
+        MonteCarlo(rel={"m": 0.5}).check_vehicle(aj.VehicleParams(X_udot=100.0))
+    MonteCarlo(rel={"m": 0.4}).check_vehicle(aj.VehicleParams(X_udot=100.0))  # 111 - 100 > 0
 
 
 def test_bad_settings_through_config_and_cli(tmp_path, capsys):
@@ -358,9 +359,9 @@ def test_bad_settings_through_config_and_cli(tmp_path, capsys):
         aj.load_config(overrides=["montecarlo.nn=3"])
     cfg = aj.load_config(overrides=["montecarlo.n=0"])
     with pytest.raises(aj.ConfigError, match=r"montecarlo\.n must be >= 1"):
-        check_montecarlo(cfg["montecarlo"])
+        MonteCarlo.from_section(cfg["montecarlo"])
     with pytest.raises(aj.ConfigError, match=r"montecarlo\.n must be an integer >= 1"):
-        sample_runs(jax.random.key(0), 0, aj.paper_scenario(), {})
+        sample_runs(jax.random.key(0), 0, aj.paper_scenario(), MonteCarlo())
     from auvjax.cli import main
 
     ndev = str(len(jax.devices("cpu")))
@@ -395,11 +396,11 @@ def test_batch_programs_compile_wider_vectors_to_the_same_result(monkeypatch):
         sol = aj.simulate(sc._replace(initial=i), OPTS)
         return sol.final, sol.metrics
 
-    wide, plain = aj.batch_jit(jax.vmap(f))(ini8), jax.jit(jax.vmap(f))(ini8)
+    wide, plain = batch_jit(jax.vmap(f))(ini8), jax.jit(jax.vmap(f))(ini8)
     for a, b in zip(jax.tree.leaves(wide), jax.tree.leaves(plain), strict=True):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
-    assert aj.cpu_vector_width() == 512
+    assert cpu_vector_width() == 512
     monkeypatch.setenv("AUVJAX_CPU_VECTOR_WIDTH", "384")
     with pytest.raises(ValueError, match=r"AUVJAX_CPU_VECTOR_WIDTH must be one of 128, 256, "
                                          r"512; got '384'"):
-        aj.batch_jit(jax.vmap(f))
+        batch_jit(jax.vmap(f))

@@ -10,7 +10,9 @@ import numpy as np
 import pytest
 
 import auvjax as aj
+from auvjax._options import check_options
 from auvjax._simulate import _rk4, closed_loop_rhs
+from auvjax.controllers.paper import check_stiffness, control, transition_factor
 
 U0, UD, K4 = 0.1, 2.0, 0.1
 
@@ -24,7 +26,7 @@ def test_transition_window_ku1(paper_run):
     tr = paper_run.trajectory
     t, f, tau_v, u = (np.asarray(a) for a in (tr.t, tr.f, tr.tau_v, tr.u))
     # f along the run is (29) evaluated on the closed-form surge speed
-    f_ref = np.asarray(aj.transition_factor(UD - (UD - U0) * np.exp(-K4 * t), aj.Transition(), 1.0))
+    f_ref = np.asarray(transition_factor(UD - (UD - U0) * np.exp(-K4 * t), aj.Transition(), 1.0))
     np.testing.assert_allclose(f, f_ref, atol=1e-9)
     start, end = _t_of_u(0.5), _t_of_u(1.5)
     assert start == pytest.approx(2.364, abs=1e-3) and end == pytest.approx(13.350, abs=1e-3)
@@ -37,8 +39,9 @@ def test_transition_window_ku1(paper_run):
 
 def test_transition_ku05():
     sc = aj.paper_scenario()
-    sc = sc._replace(gains=sc.gains._replace(k_u=0.5))
-    sol = aj.simulate(sc, aj.SimOptions(save_every=10))
+    params = aj.PaperController().default_params(sc)
+    params = params._replace(gains=params.gains._replace(k_u=0.5))
+    sol = aj.simulate(sc, aj.SimOptions(save_every=10), params=params)
     t, f = np.asarray(sol.trajectory.t), np.asarray(sol.trajectory.f)
     t_fa = _t_of_u(math.sqrt(1.75) - 1.0)
     assert t_fa == pytest.approx(1.248, abs=1e-3)
@@ -100,8 +103,8 @@ def grad_fn():
     opts = aj.SimOptions(horizon=5.0, save_every=None, checkpoint=True)
 
     def cost(gains, initial):
-        sc = aj.paper_scenario()._replace(gains=gains, initial=initial)
-        m = aj.simulate(sc, opts).metrics
+        sc = aj.paper_scenario()._replace(initial=initial)
+        m = aj.simulate(sc, opts, params=aj.PaperParams(gains=gains, vehicle=sc.vehicle)).metrics
         return m.ise_y_e + m.ise_psi_e + 1e-6 * (m.effort_u + m.effort_v + m.effort_r)
 
     return jax.jit(jax.grad(cost))
@@ -112,7 +115,8 @@ def test_gradient_finite_at_zero_over_zero(grad_fn):
     the removable 0/0 of S(psi_e, psi_los) (notes B7)."""
     psi_F0 = float(aj.path_point(aj.Polynomial(), 0.0).psi_F)
     on_path = aj.State(0.0, 0.0, psi_F0, 0.1, 0.0, 0.0, 0.0, 0.0)
-    out = aj.control(on_path, aj.paper_scenario().controller(), aj.Polynomial(), "transition")
+    out = control(on_path, aj.PaperController().default_params(aj.paper_scenario()),
+                  aj.Polynomial(), "transition")
     assert float(out.psi_e) == 0.0 and float(out.psi_los) == 0.0
     g = grad_fn(aj.Gains(), on_path)
     assert all(np.isfinite(float(x)) for x in g)
@@ -128,9 +132,9 @@ def test_stiffness_refused_and_warned():
     with pytest.raises(ValueError, match=r"sim.dt = 0.25 is too large for RK4"):
         aj.simulate(aj.paper_scenario(), aj.SimOptions(dt=0.25, horizon=1.0, save_every=None))
     with pytest.warns(UserWarning, match="stiff_step"):
-        aj.check_options(aj.SimOptions(dt=0.03, horizon=1.5))
-        from auvjax import check_stiffness
-        check_stiffness(aj.paper_scenario(), 0.03)
+        check_options(aj.SimOptions(dt=0.03, horizon=1.5))
+        sc = aj.paper_scenario()
+        check_stiffness(sc, aj.PaperController().default_params(sc), 0.03)
 
 
 def test_diverged_run_is_flagged_not_nan():
@@ -142,21 +146,31 @@ def test_diverged_run_is_flagged_not_nan():
         assert np.all(np.isfinite(np.asarray(leaf)))
 
 
+# (what is changed: the world "scenario" or the controller's "params", the change, message)
 BAD = [
-    (dict(gains=aj.Gains(k2=-1.0)), r"gains\.k2 must be > 0, got -1\.0"),
-    (dict(gains=aj.Gains(k_u=0.0)), r"gains\.k_u must be > 0, got 0\.0"),
-    (dict(transition=aj.Transition(1.5, 0.5)), r"transition\.u1 must be < transition\.u2"),
-    (dict(initial=aj.paper_initial_state()._replace(u=0.0)), r"initial\.u must be > 0"),
-    (dict(initial=aj.paper_initial_state()._replace(x=float("nan"))), r"initial\.x must be finite"),
-    (dict(vehicle=aj.VehicleParams(L=-2.0)), r"vehicle\.L must be > 0"),
-    (dict(vehicle=aj.VehicleParams(X_udot=-100.0)), r"condition \(20\) m_u < m_v"),
+    ("params", dict(gains=aj.Gains(k2=-1.0)), r"gains\.k2 must be > 0, got -1\.0"),
+    ("params", dict(gains=aj.Gains(k_u=0.0)), r"gains\.k_u must be > 0, got 0\.0"),
+    ("params", dict(transition=aj.Transition(1.5, 0.5)),
+     r"transition\.u1 must be < transition\.u2"),
+    ("scenario", dict(initial=aj.paper_initial_state()._replace(u=0.0)), r"initial\.u must be > 0"),
+    ("scenario", dict(initial=aj.paper_initial_state()._replace(x=float("nan"))),
+     r"initial\.x must be finite"),
+    ("scenario", dict(vehicle=aj.VehicleParams(L=-2.0)), r"vehicle\.L must be > 0"),
+    ("scenario", dict(vehicle=aj.VehicleParams(X_udot=-100.0)), r"condition \(20\) m_u < m_v"),
 ]
 
 
-@pytest.mark.parametrize("change,message", BAD)
-def test_bad_scenario_rejected_before_tracing(change, message):
+@pytest.mark.parametrize("target,change,message", BAD)
+def test_bad_scenario_rejected_before_tracing(target, change, message):
+    sc = aj.paper_scenario()
+    params = aj.PaperController().default_params(sc)
+    if target == "scenario":
+        sc = sc._replace(**change)
+        params = None  # the default: the model is the scenario's vehicle
+    else:
+        params = params._replace(**change)
     with pytest.raises(ValueError, match=message):
-        aj.simulate(aj.paper_scenario()._replace(**change), aj.SimOptions(horizon=1.0))
+        aj.simulate(sc, aj.SimOptions(horizon=1.0), params=params)
 
 
 @pytest.mark.parametrize("opts,message", [
@@ -164,10 +178,16 @@ def test_bad_scenario_rejected_before_tracing(change, message):
     (dict(dt=2.0, horizon=1.0), r"sim\.dt must be <= sim\.horizon"),
     (dict(horizon=-1.0), r"sim\.horizon must be > 0"),
     (dict(horizon=float("inf")), r"sim\.horizon must be finite"),
-    (dict(mode="hybrid"), r"sim\.mode must be one of"),
     (dict(horizon=1.0, save_every=7), r"sim\.save_every = 7 must divide"),
     (dict(horizon=1.005), r"whole number of steps"),
 ])
 def test_bad_options_rejected(opts, message):
     with pytest.raises(ValueError, match=message):
         aj.simulate(aj.paper_scenario(), aj.SimOptions(**opts))
+
+
+def test_bad_mode_rejected():
+    # the mode is the paper controller's own choice now (it was SimOptions.mode)
+    with pytest.raises(ValueError, match=r"sim\.mode must be one of"):
+        aj.simulate(aj.paper_scenario(), aj.SimOptions(),
+                    controller=aj.PaperController(mode="hybrid"))

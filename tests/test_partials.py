@@ -7,8 +7,10 @@ import numpy as np
 import pytest
 
 import auvjax as aj
-from auvjax import _guidance, _numerics, _path, _transition
+from auvjax import _guidance, _numerics, _path
 from auvjax._partials import by_partials
+from auvjax.batch import cast
+from auvjax.controllers.paper import control, transition as _transition, transition_factor
 
 #: float64 throughout (conftest); the rule is the chain rule, so only round-off differs.
 RTOL, ATOL = 1e-12, 1e-14
@@ -32,16 +34,17 @@ CASES = {
     "path_point/circle": (aj.path_point, _path._path_point, (aj.Circle(R=12.0), 0.3)),
     "path_point/waypoints": (aj.path_point, _path._path_point, (
         aj.Waypoints.through([(0.0, 0.0), (10.0, 4.0), (20.0, -3.0), (30.0, 0.0)]), 1.4)),
-    "curvature_derivatives": (aj.curvature_derivatives, _path._curvature_derivatives,
+    "curvature_derivatives": (_path.curvature_derivatives, _path._curvature_derivatives,
                               (aj.Polynomial(), 61.0)),
-    "look_ahead/smooth": (aj.look_ahead, _guidance.look_ahead.__wrapped__,
+    "look_ahead/smooth": (_guidance.look_ahead, _guidance.look_ahead.__wrapped__,
                           (0.02, 10.0, 5.0, 1e-3)),
-    "look_ahead/abs": (aj.look_ahead, _guidance.look_ahead.__wrapped__, (-0.03, 10.0, 5.0, 0.0)),
-    "transition_factor": (aj.transition_factor, _transition.transition_factor.__wrapped__,
+    "look_ahead/abs": (_guidance.look_ahead, _guidance.look_ahead.__wrapped__,
+                       (-0.03, 10.0, 5.0, 0.0)),
+    "transition_factor": (transition_factor, _transition.transition_factor.__wrapped__,
                           (0.9, aj.Transition(0.5, 1.5), 1.0)),
-    "S/at 0 over 0": (aj.sin_difference_quotient,
+    "S/at 0 over 0": (_numerics.sin_difference_quotient,
                       _numerics.sin_difference_quotient.__wrapped__, (0.3, 0.3)),
-    "S": (aj.sin_difference_quotient, _numerics.sin_difference_quotient.__wrapped__,
+    "S": (_numerics.sin_difference_quotient, _numerics.sin_difference_quotient.__wrapped__,
           (0.3, -1.1)),
     "S given sin a, cos a": (_numerics.sin_difference_quotient_given,
                              _numerics.sin_difference_quotient_given.__wrapped__,
@@ -52,7 +55,7 @@ CASES = {
 @pytest.mark.parametrize("name", list(CASES))
 def test_rule_equals_autodiff_of_the_raw_function(name):
     wrapped, raw, args = CASES[name]
-    args = aj.cast(args, jnp.float64)
+    args = cast(args, jnp.float64)
     _close(wrapped(*args), raw(*args))
     _close(_derivatives(wrapped, args), _derivatives(raw, args))
 
@@ -64,7 +67,7 @@ def test_scalar_argument_broadcast_against_an_array():
     for eps in (0.0, 1e-3):
         f = lambda k0, fn: jnp.sum(fn(c, k0, 5.0, eps) ** 2)
         for d in (jax.grad, jax.jacfwd):
-            np.testing.assert_allclose(d(f)(10.0, aj.look_ahead), d(f)(10.0, raw), rtol=RTOL)
+            np.testing.assert_allclose(d(f)(10.0, _guidance.look_ahead), d(f)(10.0, raw), rtol=RTOL)
 
 
 def test_only_live_arguments_are_differentiated():
@@ -86,14 +89,14 @@ def test_controller_rates_unchanged_by_the_rule():
     through the rule), and both match the raw functions' autodiff via finite
     differences elsewhere in the suite; here: the closed-loop gradient of one step's
     torque w.r.t. the gains, forward against reverse mode."""
-    sc = aj.cast(aj.paper_scenario(), jnp.float64)
+    sc = cast(aj.paper_scenario(), jnp.float64)
+    cp = cast(aj.PaperController().default_params(sc), jnp.float64)
     q = sc.initial._replace(u=jnp.float64(1.1), v=jnp.float64(0.05), r=jnp.float64(0.02))
 
     def tau(gains, derivatives):
-        out = aj.control(q, sc._replace(gains=gains).controller(), sc.path, "transition",
-                         derivatives)
+        out = control(q, cp._replace(gains=gains), sc.path, "transition", derivatives)
         return out.tau_r + out.tau_v + out.r_d_dot
 
     for d in ("analytic", "autodiff"):
-        _close(jax.jacfwd(tau)(sc.gains, d), jax.jacrev(tau)(sc.gains, d))
-    _close(jax.jacfwd(tau)(sc.gains, "analytic"), jax.jacfwd(tau)(sc.gains, "autodiff"))
+        _close(jax.jacfwd(tau)(cp.gains, d), jax.jacrev(tau)(cp.gains, d))
+    _close(jax.jacfwd(tau)(cp.gains, "analytic"), jax.jacfwd(tau)(cp.gains, "autodiff"))

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import auvjax as aj
+from auvjax._path import curvature_derivatives
 from auvjax._path import polyval_increasing  # the Horner rule, beside its test
 
 ETAS = jnp.linspace(0.0, 120.0, 41)
@@ -17,7 +18,7 @@ def test_circle_curvature():
         p = jax.vmap(lambda e: aj.path_point(c, e))(ETAS)
         np.testing.assert_allclose(np.asarray(p.c_c), direction / 7.5, rtol=1e-13)
         np.testing.assert_allclose(np.asarray(p.sigma), 7.5, rtol=1e-13)
-        dc, d2c = jax.vmap(lambda e: aj.curvature_derivatives(c, e))(ETAS)
+        dc, d2c = jax.vmap(lambda e: curvature_derivatives(c, e))(ETAS)
         np.testing.assert_allclose(np.asarray(dc), 0.0, atol=1e-13)
         np.testing.assert_allclose(np.asarray(d2c), 0.0, atol=1e-13)
 
@@ -53,7 +54,7 @@ def test_polynomial_heading_curvature_closed_form():
 def test_polynomial_curvature_derivatives_vs_fd():
     poly = aj.Polynomial()
     eta = jnp.array([5.0, 30.0, 48.0, 70.0, 100.0])
-    dc, d2c = jax.vmap(lambda e: aj.curvature_derivatives(poly, e))(eta)
+    dc, d2c = jax.vmap(lambda e: curvature_derivatives(poly, e))(eta)
     h = 1e-3
 
     def c_of(e):
@@ -65,7 +66,7 @@ def test_polynomial_curvature_derivatives_vs_fd():
     for k, e in enumerate(np.asarray(eta)):
         fd = (c_of(e + h) - c_of(e - h)) / (2 * h) / sig(e)
         np.testing.assert_allclose(float(dc[k]), float(fd), rtol=1e-6, atol=1e-10)
-        dcds = lambda x: aj.curvature_derivatives(poly, x)[0]
+        dcds = lambda x: curvature_derivatives(poly, x)[0]
         fd2 = (dcds(e + h) - dcds(e - h)) / (2 * h) / sig(e)
         np.testing.assert_allclose(float(d2c[k]), float(fd2), rtol=1e-6, atol=1e-10)
 
@@ -124,8 +125,8 @@ def test_waypoints_interpolate_and_are_c4():
     for knot in (1.0, 2.0, 3.0, 4.0):
         lo, hi = knot - 1e-7, knot + 1e-7
         for fn in (lambda e: aj.path_point(wp, e).c_c,
-                   lambda e: aj.curvature_derivatives(wp, e)[0],
-                   lambda e: aj.curvature_derivatives(wp, e)[1]):
+                   lambda e: curvature_derivatives(wp, e)[0],
+                   lambda e: curvature_derivatives(wp, e)[1]):
             a, b = float(fn(jnp.asarray(lo))), float(fn(jnp.asarray(hi)))
             assert abs(a - b) < 1e-4 * max(1.0, abs(a)), (knot, a, b)
     # natural ends: zero curvature at both ends

@@ -15,9 +15,10 @@ import numpy as np
 import pytest
 
 import auvjax as aj
-from auvjax import (ConfigError, Current, LateralThruster, RealisticPlant, lateral_efficiency,
-                    list_scenarios, load_config, perturb_vehicle, plant_from_config, saturate,
-                    scenario_file)
+from auvjax import (ConfigError, Current, LateralThruster, RealisticPlant, list_scenarios,
+                    load_config, perturb_vehicle, plant_from_config)
+from auvjax.config import scenario_file
+from auvjax.plants import lateral_efficiency, saturate
 from auvjax.cli import main
 from auvjax.jobs import compare_job as compare
 
@@ -29,9 +30,9 @@ _OPTS = aj.SimOptions(save_every=10, precision="float64")  # same program as pap
 T_FAIL = 5.0
 
 
-def _run(plant, sc=None, opts=_OPTS):
+def _run(plant, sc=None, opts=_OPTS, controller=None, params=None):
     sc = aj.paper_scenario() if sc is None else sc
-    return jax.tree.map(np.asarray, aj.simulate(sc, opts, plant))
+    return jax.tree.map(np.asarray, aj.simulate(sc, opts, plant, controller, params))
 
 
 @pytest.fixture(scope="session")
@@ -48,7 +49,7 @@ def test_all_off_reproduces_the_nominal_plant(paper_run, default_plant_run):
     (The plant computes the same operations; XLA may fuse the two programs differently,
     so agreement is to rounding, not guaranteed bit for bit.)"""
     ref, got = paper_run.trajectory, default_plant_run.trajectory
-    for name in aj.Trajectory._fields:
+    for name in aj.PaperTrajectory._fields:
         a, b = np.asarray(getattr(ref, name)), getattr(got, name)
         scale = max(1.0, float(np.max(np.abs(a))))
         np.testing.assert_allclose(b, a, rtol=0, atol=1e-12 * scale, err_msg=name)
@@ -209,7 +210,7 @@ def silent_failure_run():
     cfg = load_config(files=[scenario_file("thruster-failure")])
     plant = plant_from_config(cfg)
     assert plant.t_fail == T_FAIL and not plant.told
-    return _run(plant, cfg.scenario)
+    return _run(plant, cfg.scenario, controller=cfg.controller, params=cfg.params)
 
 
 def test_silent_failure_produces_no_sway_force(silent_failure_run):
@@ -227,7 +228,7 @@ def test_told_failure_forces_f_to_one(silent_failure_run):
     cfg = load_config(files=[scenario_file("thruster-failure")], overrides=["plant.failure=told"])
     plant = plant_from_config(cfg)
     assert plant.told and bool(plant.lateral_lost(T_FAIL)) and not bool(plant.lateral_lost(0.99 * T_FAIL))
-    sol = _run(plant, cfg.scenario)
+    sol = _run(plant, cfg.scenario, controller=cfg.controller, params=cfg.params)
     tr, ref = sol.trajectory, silent_failure_run.trajectory
     after = tr.t >= T_FAIL
     assert sol.status == 0
@@ -244,8 +245,8 @@ def test_told_failure_forces_f_to_one(silent_failure_run):
 
 def test_switch_is_less_smooth_than_transition(paper_run):
     """max_dtau_v on the paper scenario: the hard switch jumps by tau_v2 in one step."""
-    opts = dataclasses.replace(_OPTS, save_every=None, mode="switch")
-    sw = aj.simulate(aj.paper_scenario(), opts)
+    opts = dataclasses.replace(_OPTS, save_every=None)
+    sw = aj.simulate(aj.paper_scenario(), opts, controller=aj.PaperController(mode="switch"))
     smooth, hard = float(paper_run.metrics.max_dtau_v), float(sw.metrics.max_dtau_v)
     assert hard > 3.0 * smooth, (hard, smooth)
 
@@ -302,7 +303,8 @@ def test_gradients_through_saturation_and_thruster_curve_are_finite():
     def loss(k5, u_half, tv_max):
         plant = RealisticPlant(sc.vehicle, tau_max=(INF, tv_max, INF),
                                lateral=LateralThruster(u_half=u_half), saturation="tanh")
-        m = aj.simulate(sc._replace(gains=sc.gains._replace(k5=k5)), opts, plant).metrics
+        params = aj.PaperParams(gains=aj.Gains(k5=k5), vehicle=sc.vehicle)
+        m = aj.simulate(sc, opts, plant, params=params).metrics
         return m.ise_y_e + m.ise_psi_e + 1e-2 * m.effort_v
 
     vg = jax.jit(jax.value_and_grad(loss, argnums=(0, 1, 2)))
@@ -367,7 +369,8 @@ def test_model_error_from_config():
     assert plant.vehicle.X_u == pytest.approx(-70.0 * 1.3)
     assert plant.vehicle.m == pytest.approx(185.0 * 1.05)
     assert plant.vehicle.L == cfg.scenario.vehicle.L
-    assert cfg.scenario.vehicle == aj.VehicleParams()  # the controller keeps Table 1
+    assert cfg.scenario.vehicle == aj.VehicleParams()
+    assert cfg.params.vehicle == aj.VehicleParams()  # the controller keeps Table 1
 
 
 def test_plant_is_a_pytree_with_static_options():

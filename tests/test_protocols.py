@@ -12,6 +12,7 @@ import pytest
 
 import auvjax as aj
 import auvjax.jobs  # noqa: F401  (aj.jobs)
+from auvjax.controllers import default_controller
 
 OPTS = aj.SimOptions(dt=0.01, horizon=2.0, save_every=10, precision="float64")
 
@@ -64,7 +65,7 @@ def test_toy_controller_and_plant_run_through_simulate():
     sol = aj.simulate(sc, OPTS, plant=Drift(), controller=YawDamper())
     assert sol.status_name() == "ok"
     tr = sol.trajectory
-    assert isinstance(tr, aj.BasicTrajectory) and tr.t.shape == (21,)
+    assert isinstance(tr, aj.Trajectory) and tr.t.shape == (21,)
     # closed forms of the toy loop: r(t) = r0 exp(-k t / I_z), u(t) = u0 + thrust t / m
     t = np.asarray(tr.t)
     np.testing.assert_allclose(tr.r, 0.2 * np.exp(-5.0 * t), rtol=2e-6)  # RK4, h lambda = 0.05
@@ -127,8 +128,8 @@ def test_paper_controller_and_plants_satisfy_the_protocols():
     assert isinstance(aj.PaperController(), aj.Controller)
     assert isinstance(aj.NominalPlant(sc.vehicle), aj.Plant)
     assert isinstance(aj.RealisticPlant(sc.vehicle), aj.Plant)
-    # the default controller is the paper's in the options' mode, hashable (static)
-    assert aj.default_controller(aj.SimOptions(mode="under")) == aj.PaperController("under")
+    # the default controller is the paper's (the options have no mode), hashable (static)
+    assert default_controller() == aj.PaperController()
     assert hash(aj.PaperController("switch", "autodiff")) == hash(aj.PaperController("switch", "autodiff"))
     # an explicit PaperController gives the default run exactly
     a = aj.simulate(sc, OPTS)
@@ -150,10 +151,8 @@ def test_bad_protocol_arguments(kwargs, match):
         aj.simulate(aj.paper_scenario(), OPTS, **kwargs)
 
 
-def test_mode_option_next_to_another_controller_is_refused():
-    with pytest.raises(ValueError, match=r"sim.mode = 'under' .* configure the default"):
-        aj.simulate(aj.paper_scenario(), aj.SimOptions(horizon=1.0, mode="under"),
-                    controller=YawDamper())
+def test_bad_mode_of_the_paper_controller_is_refused():
+    # (the mode is the controller's own field: SimOptions has none to contradict it)
     with pytest.raises(ValueError, match=r"sim.mode must be one of"):
         aj.PaperController(mode="fast")
 
@@ -164,18 +163,24 @@ def test_compare_and_tuning_cost_take_any_controller():
     cfg = aj.load_config(overrides=["sim.horizon=1.0", "sim.save_every=10",
                                     "initial.r=0.2"])
     res = aj.jobs.compare_job(cfg, None, figures=False, echo=lambda *_: None,
-                              controllers={"paper": aj.PaperController(), "toy": YawDamper()})
+                              controllers={
+                                  "paper": aj.ConfiguredController(aj.PaperController(),
+                                                                   cfg.params),
+                                  "toy": aj.ConfiguredController(
+                                      YawDamper(), YawDamper().default_params(cfg.scenario))})
     assert set(res) == {"paper", "toy"} and res["toy"]["status"] == "ok"
     toy = aj.simulate(cfg.scenario, cfg.sim, controller=YawDamper())
     assert res["toy"]["effort_r"] == pytest.approx(float(toy.metrics.effort_r), rel=1e-12)
     assert res["toy"]["effort_r"] != pytest.approx(res["paper"]["effort_r"], rel=1e-3)
-    # the tuning cost of the toy controller: its runs, and gains it does not read
+    # the tuning cost of the toy controller: its runs, and a leaf of its parameters it
+    # does not read (θ names leaves of the controller's own parameters)
     opts = aj.SimOptions(dt=0.01, horizon=1.0, save_every=None, precision="float64")
-    space = tuning.ParamSpace(("k3",))
-    batch = tuning.sample_batch(jax.random.key(0), 2, cfg.scenario, {"u0_min": 0.5})
+    params = {**YawDamper().default_params(cfg.scenario), "k3": jnp.asarray(2.0)}
+    space = tuning.build_space(("k3",), params, YawDamper())
+    batch = tuning.sample_batch(jax.random.key(0), 2, cfg.scenario, aj.MonteCarlo(u0_min=0.5))
     model = tuning.CostModel(cfg.scenario, space, opts, tuning.CostWeights(),
-                             controller=YawDamper(), devices=jax.devices()[:1])
-    aux, g = model.value_and_grad(space.to_theta(cfg.scenario), batch)
+                             controller=YawDamper(), params=params, devices=jax.devices()[:1])
+    aux, g = model.value_and_grad(space.to_theta(params), batch)
     runs = [aj.simulate(cfg.scenario._replace(initial=jax.tree.map(lambda a: a[i], batch.initial)),
                         opts, aj.NominalPlant(jax.tree.map(lambda a: a[i], batch.vehicle)),
                         YawDamper()) for i in range(2)]

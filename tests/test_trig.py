@@ -13,6 +13,7 @@ import pytest
 
 import auvjax as aj
 from auvjax import _trig
+from auvjax._numerics import sincos
 
 _RNG = np.random.default_rng(14)
 _SPECIAL = np.concatenate([
@@ -35,7 +36,7 @@ def test_sincos_matches_numpy_over_a_wide_range(dtype, atol):
     np.testing.assert_array_less(np.abs(np.asarray(s, np.float64) - np.sin(xd)), atol)
     np.testing.assert_array_less(np.abs(np.asarray(c, np.float64) - np.cos(xd)), atol)
     # and through the public function (the implementation this backend selects)
-    s2, c2 = jax.jit(aj.sincos)(jnp.asarray(x))
+    s2, c2 = jax.jit(sincos)(jnp.asarray(x))
     np.testing.assert_array_less(np.abs(np.asarray(s2, np.float64) - np.sin(xd)), atol)
     np.testing.assert_array_less(np.abs(np.asarray(c2, np.float64) - np.cos(xd)), atol)
 
@@ -59,7 +60,7 @@ def test_sincos_without_reduction_on_its_range(dtype, atol):
 def test_sincos_exact_where_the_closed_loop_needs_it():
     """sin(pi/2) = 1 exactly (f(u) = 1 makes tau_v exactly 0), sin 0 = 0, cos 0 = 1."""
     for dt in (np.float64, np.float32):
-        s, c = aj.sincos(jnp.asarray([0.0, 0.5 * np.pi], dt))
+        s, c = sincos(jnp.asarray([0.0, 0.5 * np.pi], dt))
         assert float(s[0]) == 0.0 and float(c[0]) == 1.0 and float(s[1]) == 1.0
 
 
@@ -105,7 +106,7 @@ def test_polynomials_are_what_the_cpu_runs(dtype):
     ``AUVJAX_TRIG`` selects the polynomials, and XLA's where it does not."""
     if jax.default_backend() != "cpu":
         pytest.skip("the polynomials are a CPU choice")
-    text = jax.jit(lambda x: (aj.sincos(x), aj.atan2(x, 1.0 + x))).lower(
+    text = jax.jit(lambda x: (sincos(x), aj.atan2(x, 1.0 + x))).lower(
         jnp.ones(4, dtype)).compile().as_text()
     poly = aj._numerics.poly_selected(np.dtype(dtype))
     for op in (" sine(", " cosine(", " atan2("):
@@ -114,9 +115,9 @@ def test_polynomials_are_what_the_cpu_runs(dtype):
 
 def test_derivatives_are_the_closed_forms_and_finite_at_the_origin():
     x = jnp.linspace(-7.0, 7.0, 57)
-    ds = jax.vmap(jax.grad(lambda a: aj.sincos(a)[0]))(x)
-    dc = jax.vmap(jax.grad(lambda a: aj.sincos(a)[1]))(x)
-    d2s = jax.vmap(jax.grad(jax.grad(lambda a: aj.sincos(a)[0])))(x)
+    ds = jax.vmap(jax.grad(lambda a: sincos(a)[0]))(x)
+    dc = jax.vmap(jax.grad(lambda a: sincos(a)[1]))(x)
+    d2s = jax.vmap(jax.grad(jax.grad(lambda a: sincos(a)[0])))(x)
     np.testing.assert_allclose(ds, np.cos(x), atol=4.5e-16)
     np.testing.assert_allclose(dc, -np.sin(x), atol=4.5e-16)
     np.testing.assert_allclose(d2s, -np.sin(x), atol=4.5e-16)

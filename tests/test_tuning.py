@@ -21,15 +21,19 @@ from _two_devices import TwoDeviceRun
 import auvjax as aj
 from auvjax import load_config, to_toml
 from auvjax.cli import main
-from tuning import (DEFAULT_TUNE, TUNABLE, Batch, CostModel, CostWeights, ParamSpace,
-                    make_optimizer, parse_tune, run_cost, sample_batch, settings_from_config,
+from auvjax.config import controller_spec
+from auvjax.controllers.paper import check_params
+from tuning import (DEFAULT_TUNE, Batch, CostModel, CostWeights, build_space, make_optimizer,
+                    parse_tune, run_cost, sample_batch, sections_of, settings_from_config,
                     tune)
-from tuning._params import sections_of
 
 B = 4
 # Exactly the options tune() builds from the settings below, so compiles are shared.
 OPTS = aj.SimOptions(dt=0.05, horizon=10.0, save_every=None, precision="float64")
-MC = {"offset_max": 10.0, "heading_min": -1.0, "heading_max": 1.0}
+MC = aj.MonteCarlo(offset_max=10.0, heading_min=-1.0, heading_max=1.0)
+#: Tuned names of the paper's parameters: the seven gains, the transition thresholds and
+#: the model's length (gains.*, transition.u1/u2, vehicle.L).
+TUNABLE = DEFAULT_TUNE + ("u1", "u2", "L")
 TUNING_SET = [
     "tuning.horizon=10.0", "tuning.dt=0.05", "tuning.batch=4", "tuning.heldout=4",
     "tuning.precision=\"float64\"", "tuning.eval_every=2", "tuning.checkpoint_every=1",
@@ -43,9 +47,10 @@ TUNING_SET = [
 _TWO_DEVICES = """
     import test_tuning as t
     sc = t.load_config(overrides=t.TUNING_SET).scenario
-    m = t.CostModel(sc, t.ParamSpace(t.DEFAULT_TUNE), t.OPTS, t.CostWeights())
+    p0 = t.aj.PaperController().default_params(sc)
+    m = t.CostModel(sc, t.build_space(t.DEFAULT_TUNE, p0), t.OPTS, t.CostWeights())
     batch = t.sample_batch(jax.random.key(1), t.B, sc, t.MC)
-    theta = m.space.to_theta(sc)
+    theta = m.space.to_theta(m.params)
     aux, g = m.value_and_grad(theta, batch)
     # the sharded gradient program: no collective (the reductions run after it)
     hlo = m._programs(batch)[1].lower(theta, batch, m._ctx, m._weights).compile().as_text()
@@ -74,8 +79,14 @@ def sc(cfg):
 
 
 @pytest.fixture(scope="module")
-def model(sc):
-    return CostModel(sc, ParamSpace(DEFAULT_TUNE), OPTS, CostWeights(), gradient="forward")
+def p0(sc):
+    # the paper controller's parameters of the scenario (what tune() starts from)
+    return aj.PaperController().default_params(sc)
+
+
+@pytest.fixture(scope="module")
+def model(sc, p0):
+    return CostModel(sc, build_space(DEFAULT_TUNE, p0), OPTS, CostWeights(), gradient="forward")
 
 
 @pytest.fixture(scope="module")
@@ -84,7 +95,7 @@ def batch(sc):
 
 
 def _settings_at(model, sc, shift):
-    th0 = model.space.to_theta(sc)
+    th0 = model.space.to_theta(model.params)
     return {k: np.float64(v + shift.get(k, 0.0)) for k, v in th0.items()}
 
 
@@ -101,7 +112,7 @@ def test_two_devices_give_the_one_device_gradient(model, sc, batch, two_device_p
     collective (one in it aborted 2-device tunes, tuning/_cost.py)."""
     two = two_device_proc.results()
     assert int(two.pop("n_collectives")) == 0
-    aux, g = model.value_and_grad(model.space.to_theta(sc), batch)
+    aux, g = model.value_and_grad(model.space.to_theta(model.params), batch)
     np.testing.assert_allclose(two["J"], aux.J, rtol=1e-12)
     for k, v in g.items():
         np.testing.assert_allclose(two[k], v, rtol=1e-10, err_msg=k)
@@ -134,14 +145,14 @@ def test_plant_section_reaches_the_cost(model, sc, batch):
     every effect off the cost is the nominal one; with a current, tanh thrust limits
     and a yaw-damping error it differs, and its gradient still matches central
     differences (float64, 1e-4)."""
-    from auvjax import plant_errors, plant_from_config
+    from auvjax.config import plant_errors, plant_from_config
 
     def plant_of_config(cfg):
         p = plant_from_config(cfg)
         return (None, None) if p is None else (p, plant_errors(cfg))
 
     assert plant_of_config(load_config(overrides=TUNING_SET)) == (None, None)
-    theta = model.space.to_theta(sc)
+    theta = model.space.to_theta(model.params)
     off = CostModel(sc, model.space, OPTS, CostWeights(), plant=aj.RealisticPlant(sc.vehicle))
     assert float(off.value(theta, batch).J) == pytest.approx(
         float(model.value(theta, batch).J), rel=1e-12)
@@ -176,7 +187,7 @@ def _state(**kw):
 def test_gradient_finite_at_singular_points_and_penalty(model, sc, batch):
     p0 = aj.path_point(sc.path, 0.0)
     on_path = dict(x=0.0, y=0.0, psi=float(p0.psi_F), v=0.0, r=0.0)
-    u1, u2 = sc.transition.u1, sc.transition.u2
+    u1, u2 = model.params.transition.u1, model.params.transition.u2
     runs = [
         # on the path, aligned: y_e = 0, psi_e = psi_los = 0 -> S(0, 0) is 0/0; v = r = 0
         # -> |v|, |r| at their corners; beta = atan2(0, u) = 0
@@ -192,7 +203,7 @@ def test_gradient_finite_at_singular_points_and_penalty(model, sc, batch):
     ini = aj.State(**{k: jnp.array([r[k] for r in runs], f64) for k in aj.State._fields})
     veh = jax.tree.map(lambda a: jnp.full((B,), a, f64), sc.vehicle)
     awkward = Batch(ini, veh)
-    theta = model.space.to_theta(sc)
+    theta = model.space.to_theta(model.params)
     aux, g, t = model.value_grad_terms(theta, awkward)
     assert all(np.isfinite(float(v)) for v in g.values())
     assert int(aux.bad_grad) == 0
@@ -228,7 +239,7 @@ def test_descent_on_own_training_batch(model, sc, batch):
     s = settings_from_config(load_config(overrides=TUNING_SET + ["tuning.steps=5",
                                                                  "tuning.learning_rate=0.1"]))
     tx = make_optimizer(s)
-    theta = model.space.to_theta(sc)
+    theta = model.space.to_theta(model.params)
     J0 = float(model.value(theta, batch).J)
     state = tx.init(theta)
     for _ in range(5):
@@ -257,7 +268,7 @@ def test_resume_equals_uninterrupted(cfg, tmp_path):
         for k in ("loss", "grad_norm", "heldout"):
             assert ra[k] == rb[k] or (math.isnan(ra[k]) and math.isnan(rb[k]))
     # the steps moved the gains, and the best held-out cost is no worse than the start
-    assert a.theta != a.space.to_theta(cfg.scenario)
+    assert a.theta != a.space.to_theta(a.params)
     assert a.best_heldout <= a.baseline["J"]
     # a resumed run with different settings is refused
     s2 = settings_from_config(cfg, seed=7)
@@ -266,38 +277,39 @@ def test_resume_equals_uninterrupted(cfg, tmp_path):
 
 
 @pytest.mark.parametrize("names", [("k0", "k4"), ("u1",), ("u2",), ("u1", "u2", "L"), TUNABLE])
-def test_parameterisation_roundtrip_and_positivity(sc, names):
-    sp = ParamSpace(parse_tune(",".join(names)))
-    th = sp.to_theta(sc)
-    vals = sp.values(th, sc)
+def test_parameterisation_roundtrip_and_positivity(p0, names):
+    sp = build_space(",".join(names), p0)
+    th = sp.to_theta(p0)
+    vals = sp.values(th, p0)
     for n in names:
-        ref = getattr(sc.gains, n, None) if n.startswith("k") else (
-            sc.vehicle.L if n == "L" else getattr(sc.transition, n))
+        ref = getattr(p0.gains, n, None) if n.startswith("k") else (
+            p0.vehicle.L if n == "L" else getattr(p0.transition, n))
         assert float(vals[n]) == pytest.approx(ref, rel=1e-12)
     # any theta gives admissible values: positive, u1 < u2
     far = {k: np.float64(v + 5.0 * (-1) ** i) for i, (k, v) in enumerate(th.items())}
-    new = sp.apply(far, sc)
-    aj.check_scenario(jax.tree.map(lambda a: float(a) if np.ndim(a) == 0 else a, new))
+    new = sp.apply(far, p0)
+    check_params(jax.tree.map(lambda a: float(a) if np.ndim(a) == 0 else a, new))
 
 
-def test_gains_toml_is_accepted_by_load_config(sc, tmp_path):
+def test_gains_toml_is_accepted_by_load_config(p0, tmp_path):
     vals = {"k2": 7.5, "k4": 0.3, "u1": 0.4, "L": 2.5}
+    space = build_space(tuple(vals), p0)
     p = tmp_path / "gains.toml"
-    p.write_text(to_toml(sections_of(vals, sc)))
+    p.write_text(to_toml(sections_of(vals, space, controller_spec("paper").keys, p0)))
     c = load_config(files=[p])
-    assert c.scenario.gains.k2 == 7.5 and c.scenario.gains.k4 == 0.3
-    assert c.scenario.gains.k1 == sc.gains.k1
-    assert c.scenario.transition.u1 == 0.4 and c.scenario.vehicle.L == 2.5
+    assert c.params.gains.k2 == 7.5 and c.params.gains.k4 == 0.3
+    assert c.params.gains.k1 == p0.gains.k1
+    assert c.params.transition.u1 == 0.4 and c.params.vehicle.L == c.scenario.vehicle.L == 2.5
 
 
-def test_parse_tune_errors():
-    assert parse_tune("k4, k0") == ("k0", "k4")
+def test_parse_tune_errors(p0):
+    assert parse_tune("k4, k0", p0) == (("k0", "gains.k0"), ("k4", "gains.k4"))
     with pytest.raises(ValueError, match="unknown parameter 'k9'"):
-        parse_tune("k1,k9")
+        parse_tune("k1,k9", p0)
     with pytest.raises(ValueError, match="listed twice"):
-        parse_tune("k1,k1")
+        parse_tune("k1,k1", p0)
     with pytest.raises(ValueError, match="no parameter"):
-        parse_tune(" , ")
+        parse_tune(" , ", p0)
 
 
 @pytest.mark.parametrize(

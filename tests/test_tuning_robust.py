@@ -19,7 +19,8 @@ import pytest
 import auvjax as aj
 from auvjax import ConfigError, load_config
 from auvjax.cli import main
-from tuning import (CostModel, CostWeights, ParamSpace, cvar, objective, sample_batch,
+from auvjax._options import CHECKPOINTS, check_options
+from tuning import (CostModel, CostWeights, build_space, cvar, objective, sample_batch,
                     settings_from_config, tune, write_outputs)
 from tuning._objective import run_weights
 from tuning._sampling import batch_sampler, check_plant_spreads
@@ -83,9 +84,9 @@ PLANT = aj.RealisticPlant(aj.paper_scenario().vehicle,
                           current=aj.Current(speed=0.3, direction=0.5),
                           tau_max=(800.0, 100.0, math.inf),
                           lateral=aj.LateralThruster(u_half=0.5, eta_min=0.1))
-SPREAD = {"rel_current_speed": 0.5, "current_direction_spread": math.pi,
-          "rel_tau_max": 0.3, "rel_lateral_u_half": 0.4, "rel_lateral_eta_min": 0.5,
-          "offset_max": 10.0}
+SPREAD = aj.MonteCarlo(rel_current_speed=0.5, current_direction_spread=math.pi,
+                       rel_tau_max=0.3, rel_lateral_u_half=0.4, rel_lateral_eta_min=0.5,
+                       offset_max=10.0)
 
 
 def test_plants_are_drawn_per_minibatch():
@@ -107,14 +108,16 @@ def test_plants_are_drawn_per_minibatch():
     c = sample_batch(jax.random.key(1), 3, sc, SPREAD, PLANT)
     np.testing.assert_array_equal(np.asarray(c.plant.current_speed), sa[:3])
     # no template or no spread: no plant draw
-    assert sample_batch(jax.random.key(1), 3, sc, {"offset_max": 10.0}, PLANT).plant is None
+    assert sample_batch(jax.random.key(1), 3, sc, aj.MonteCarlo(offset_max=10.0),
+                        PLANT).plant is None
 
 
 def test_drawn_plants_reach_the_cost():
     sc = aj.paper_scenario()
     opts = aj.SimOptions(dt=0.05, horizon=3.0, save_every=None, precision="float64")
-    m = CostModel(sc, ParamSpace(("k1", "k2")), opts, CostWeights(), plant=PLANT)
-    th = m.space.to_theta(sc)
+    p0 = aj.PaperController().default_params(sc)
+    m = CostModel(sc, build_space(("k1", "k2"), p0), opts, CostWeights(), plant=PLANT)
+    th = m.space.to_theta(m.params)
     b = sample_batch(jax.random.key(3), 2, sc, SPREAD, PLANT)
     J = np.asarray(m.run_terms(th, b).J)
     assert np.all(np.isfinite(J))
@@ -134,14 +137,14 @@ def test_drawn_plants_reach_the_cost():
 def test_plant_spread_out_of_range(spread, message):
     with pytest.raises(ConfigError, match=message.replace("[", r"\[").replace("(", r"\(")
                        .replace(")", r"\)")):
-        check_plant_spreads(spread, PLANT)
+        check_plant_spreads(aj.MonteCarlo(**spread), PLANT)
 
 
 def test_plant_spread_with_nothing_to_spread():
     with pytest.raises(ConfigError, match="montecarlo.rel_tau_max = 0.2 has nothing to spread"):
-        check_plant_spreads({"rel_tau_max": 0.2}, None)
+        check_plant_spreads(aj.MonteCarlo(rel_tau_max=0.2), None)
     with pytest.raises(ConfigError, match="montecarlo.rel_current_speed"):
-        check_plant_spreads({"rel_current_speed": 0.2},
+        check_plant_spreads(aj.MonteCarlo(rel_current_speed=0.2),
                             aj.RealisticPlant(PLANT.vehicle, tau_max=(1.0, 1.0, 1.0)))
 
 
@@ -160,17 +163,18 @@ def unchecked_gradient():
                              checkpoint=ck)
 
         def J(g):
-            s = sc._replace(gains=g)
-            m = aj.simulate(s, opts, plant).metrics
+            m = aj.simulate(sc, opts, plant, params=aj.PaperParams(gains=g,
+                                                                   vehicle=sc.vehicle)).metrics
             return m.ise_x_e + m.ise_y_e + m.ise_psi_e + 1e-4 * (m.effort_u + m.effort_v)
 
         return jax.jit(jax.value_and_grad(J))
 
-    gains = jax.tree.map(lambda x: jnp.asarray(x, jnp.float64), sc.gains)
+    gains = jax.tree.map(lambda x: jnp.asarray(x, jnp.float64),
+                         aj.PaperController().default_params(sc).gains)
     return make, gains, make(False)(gains)
 
 
-@pytest.mark.parametrize("scheme", list(aj.CHECKPOINTS))
+@pytest.mark.parametrize("scheme", list(CHECKPOINTS))
 def test_checkpoint_gradient_equals_unchecked(unchecked_gradient, scheme):
     make, gains, (v0, g0) = unchecked_gradient
     v, g = make(scheme)(gains)
@@ -191,7 +195,7 @@ def test_checkpoint_true_is_the_best_scheme():
 
 def test_checkpoint_bad_value():
     with pytest.raises(ValueError, match="sim.checkpoint must be true, false or one of"):
-        aj.check_options(aj.SimOptions(checkpoint="sideways"))
+        check_options(aj.SimOptions(checkpoint="sideways"))
 
 
 # ---------------------------------------------------------------- CMA-ES, random search
@@ -230,7 +234,7 @@ def test_search_method_outputs_and_exact_resume(cfg, method, tmp_path, adam_outp
     a = tune(cfg, s, out_dir=str(tmp_path / "a"), progress=False)
     assert a.finished and a.step == 2 and len(a.history) == 2
     if method == "cmaes":  # the distribution mean always moves (random search keeps
-        assert a.theta != a.space.to_theta(cfg.scenario)  # its centre until beaten)
+        assert a.theta != a.space.to_theta(a.params)  # its centre until beaten)
     assert all(math.isfinite(r["loss"]) and math.isnan(r["grad_norm"]) for r in a.history)
     assert a.best_heldout <= a.baseline["J"]
     write_outputs(str(tmp_path / "a"), cfg, a, figures=False)
