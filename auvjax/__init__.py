@@ -20,6 +20,7 @@ transition, :mod:`auvjax.batch` for devices and chunks).
 
 from ._errors import ConfigError as ConfigError
 from ._guidance import FrenetErrors as FrenetErrors
+from ._guidance import error_dynamics as error_dynamics
 from ._guidance import frenet_errors as frenet_errors
 from ._numerics import atan2 as atan2
 from ._numerics import sat as sat
@@ -32,6 +33,7 @@ from ._path import PathPoint as PathPoint
 from ._path import Polynomial as Polynomial
 from ._path import Waypoints as Waypoints
 from ._path import arc_length as arc_length
+from ._path import curvature_derivatives as curvature_derivatives
 from ._path import eta_from_s as eta_from_s
 from ._path import path_point as path_point
 from ._scenario import Scenario as Scenario

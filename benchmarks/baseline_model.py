@@ -35,14 +35,25 @@ PARAM_NAMES = (
 STATE = ("x", "y", "psi", "u", "v", "r", "s", "eta")
 
 
-def params(sc) -> np.ndarray:
+def params(sc, cp=None) -> np.ndarray:
     """The parameter array of an ``auvjax.Scenario`` with a degree-4 polynomial path
-    and the paper's ``|c_c|`` (``abs_eps = 0``); the plant is the scenario's vehicle."""
+    under the paper controller's parameters ``cp`` (an ``auvjax.PaperParams``; default
+    ``auvjax.PaperController().default_params(sc)``, the paper's Tables 2-3) with the
+    paper's ``|c_c|`` (``abs_eps = 0``), no schedule and the sine transition (29); the
+    plant is the scenario's vehicle, which must be the controller's model."""
+    if cp is None:
+        import auvjax as aj  # the baselines themselves need only NumPy
+
+        cp = aj.PaperController().default_params(sc)
     if type(sc.path).__name__ != "Polynomial" or len(sc.path.a) != 5 or len(sc.path.b) != 5:
         raise ValueError(f"the baselines need a degree-4 aj.Polynomial path, got {sc.path!r}")
-    if float(sc.abs_eps) != 0.0:
-        raise ValueError(f"the baselines implement abs_eps = 0 only, got {sc.abs_eps!r}")
-    vp, g, tr, ref = sc.vehicle, sc.gains, sc.transition, sc.reference
+    if float(cp.abs_eps) != 0.0:
+        raise ValueError(f"the baselines implement abs_eps = 0 only, got {cp.abs_eps!r}")
+    if cp.schedule is not None or cp.transition.shape is not None:
+        raise ValueError("the baselines implement constant gains and the sine (29) only")
+    if tuple(map(float, cp.vehicle)) != tuple(map(float, sc.vehicle)):
+        raise ValueError("the baselines need the controller's model to be the plant's vehicle")
+    vp, g, tr, ref = sc.vehicle, cp.gains, cp.transition, cp.reference
     m_u, m_v, m_r = vp.m - vp.X_udot, vp.m - vp.Y_vdot, vp.I_z - vp.N_rdot
     vals = dict(m_u=m_u, m_v=m_v, m_r=m_r, m_uv=m_u - m_v, X_u=vp.X_u, X_uu=vp.X_uu,
                 Y_v=vp.Y_v, Y_vv=vp.Y_vv, N_r=vp.N_r, N_rr=vp.N_rr, L=vp.L,

@@ -28,6 +28,7 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 
 import auvjax as aj  # noqa: E402
+from auvjax.batch import cast  # noqa: E402
 
 N_STEPS = 15000
 
@@ -48,23 +49,26 @@ def _time(fn, repeats):
 
 def forward(derivatives, precision, save_every, repeats):
     sc = aj.paper_scenario()
-    opts = aj.SimOptions(save_every=save_every, precision=precision, derivatives=derivatives)
-    r = _time(lambda: aj.simulate(sc, opts).final.x, repeats)
+    opts = aj.SimOptions(save_every=save_every, precision=precision)
+    ctrl = aj.PaperController(derivatives=derivatives)
+    r = _time(lambda: aj.simulate(sc, opts, controller=ctrl).final.x, repeats)
     r["steps_per_s"] = N_STEPS / r["run_s"]
     r["us_per_step"] = 1e6 * r["run_s"] / N_STEPS
     return r
 
 
 def gradient(derivatives, checkpoint, repeats):
-    opts = aj.SimOptions(save_every=None, precision="float64", derivatives=derivatives,
-                         checkpoint=checkpoint)
+    opts = aj.SimOptions(save_every=None, precision="float64", checkpoint=checkpoint)
+    ctrl = aj.PaperController(derivatives=derivatives)
 
     def cost(gains):
-        m = aj.simulate(aj.paper_scenario()._replace(gains=gains), opts).metrics
+        sc = aj.paper_scenario()
+        params = aj.PaperParams(gains=gains, vehicle=sc.vehicle)
+        m = aj.simulate(sc, opts, controller=ctrl, params=params).metrics
         return m.ise_x_e + m.ise_y_e + m.ise_psi_e + 1e-6 * (m.effort_u + m.effort_v + m.effort_r)
 
     g = jax.jit(jax.grad(cost))
-    gains = aj.cast(aj.Gains(), jnp.float64)
+    gains = cast(aj.Gains(), jnp.float64)
     return _time(lambda: g(gains), repeats)
 
 

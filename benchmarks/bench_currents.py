@@ -30,6 +30,7 @@ import time
 from pathlib import Path
 
 import auvjax as aj
+from auvjax.config import build_controller, scenario_file
 
 aj.set_cpu_devices(os.cpu_count() or 1)  # one XLA device per core, before JAX starts
 
@@ -57,20 +58,23 @@ def machine() -> dict:
 
 
 def load(name):
-    cfg = aj.load_config(files=[aj.scenario_file(name)])
+    cfg = aj.load_config(files=[scenario_file(name)])
     return cfg, cfg.scenario, aj.plant_from_config(cfg)
 
 
-def controller(name):
-    return aj.build_controller({"type": name})
+def controller(cfg, name):
+    """The controller ``name`` and its parameters on the scenario's configuration (the
+    configured type with its keys, another one at its defaults)."""
+    return build_controller(cfg.sections, cfg.scenario, name)
 
 
 def single(name, ctl_name, horizon):
     cfg, sc, plant = load(name)
     limits = plant.tau_max if plant is not None else (float("inf"),) * 3
     opts = aj.SimOptions(horizon=horizon, save_every=10, precision="float64")
+    ctl = controller(cfg, ctl_name)
     t0 = time.perf_counter()
-    sol = aj.simulate(sc, opts, plant=plant, controller=controller(ctl_name))
+    sol = aj.simulate(sc, opts, plant=plant, controller=ctl.controller, params=ctl.params)
     jax.block_until_ready(sol.final.x)
     wall = time.perf_counter() - t0
     tr = sol.trajectory
@@ -98,18 +102,19 @@ def single(name, ctl_name, horizon):
 
 def monte_carlo(name, ctl_name, n, horizon):
     cfg, sc, plant = load(name)
-    mc = dict(cfg["montecarlo"], n=n)
-    initial, _ = aj.sample_runs(jax.random.key(mc["seed"]), n, sc, mc)
+    mc = aj.MonteCarlo.from_section(cfg["montecarlo"]).replace(n=n)
+    initial, _ = aj.sample_runs(jax.random.key(mc.seed), n, sc, mc)
     opts = aj.SimOptions(horizon=horizon, save_every=None, precision="float32")
+    ctl = controller(cfg, ctl_name)
     t0 = time.perf_counter()
-    batch = aj.run_batch(sc, opts, initial, plant=plant, controller=controller(ctl_name),
-                         converge_tol=mc["converge_tol"])
+    batch = aj.run_batch(sc, opts, initial, plant=plant, controller=ctl.controller,
+                         params=ctl.params, converge_tol=mc.converge_tol)
     wall = time.perf_counter() - t0
     names = batch.status_names
     counts = {s: int(np.sum(names == s)) for s in sorted(set(names))}
     return {"n": n, "horizon": horizon, "converged_fraction": counts.get("converged", 0) / n,
             "counts": counts, "wall_s": wall, "compile_s": batch.info.get("compile_s"),
-            "run_s": batch.info.get("run_s"), "converge_tol": mc["converge_tol"],
+            "run_s": batch.info.get("run_s"), "converge_tol": mc.converge_tol,
             "median_final_abs_y_e": float(np.median(np.abs(batch.metrics["final_y_e"]))),
             "p95_final_abs_y_e": float(np.percentile(np.abs(batch.metrics["final_y_e"]), 95))}
 

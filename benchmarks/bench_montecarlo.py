@@ -102,7 +102,8 @@ def main():
     import jax.numpy as jnp
 
     import auvjax as aj
-    from auvjax import DEFAULT_MAX_CHUNK, run_batch, sample_runs
+    from auvjax import run_batch, sample_runs
+    from auvjax.batch import DEFAULT_MAX_CHUNK, cast
 
     skip = set(filter(None, args.skip.split(",")))
     sizes = [int(s) for s in args.sizes.split(",")]
@@ -129,7 +130,7 @@ def main():
 
     # --- batches -----------------------------------------------------------------
     B_max = max(sizes)
-    ini, _ = sample_runs(jax.random.key(0), B_max, sc, {})
+    ini, _ = sample_runs(jax.random.key(0), B_max, sc)  # the default aj.MonteCarlo()
     take = lambda t, k: jax.tree.map(lambda a: a[:k], t)
     batches = {}
     if "batch" not in skip:
@@ -175,13 +176,14 @@ def main():
         B = min(1024, B_max)
         for prec in precisions:
             dt = jnp.dtype(prec)
-            scc = aj.cast(sc, dt)
+            scc = cast(sc, dt)
             # z = (q, plant_state, controller_state): the nominal plant and the paper's
             # controller carry no state of their own
             z = (jax.tree.map(lambda a: jnp.asarray(np.asarray(a)[:B], dt), ini), (), ())
             ctrl = aj.PaperController("transition")
+            cp = cast(ctrl.default_params(sc), dt)
             f = jax.jit(jax.vmap(lambda t, z_: aj.closed_loop_rhs(t, z_, scc, aj.NominalPlant(
-                scc.vehicle), ctrl)[0], in_axes=(None, 0)))
+                scc.vehicle), ctrl, cp)[0], in_axes=(None, 0)))
             ca = f.lower(jnp.asarray(0.0, dt), z).compile().cost_analysis()
             ca = ca[0] if isinstance(ca, (list, tuple)) else ca
             flops = float(ca.get("flops", float("nan"))) / B * 4  # 4 RK4 stages

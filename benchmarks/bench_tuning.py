@@ -44,7 +44,7 @@ def one_config(mode, B, horizon, dt, precision, reps, devices=1):
     """Run in a subprocess: compile the forward pass and the gradient ``mode``, then
     time them alternately (value, gradient, value, ...) so that both see the same
     machine state; print a JSON line with the median of the per-pair ratios."""
-    jax, aj, CostModel, CostWeights, ParamSpace, DEFAULT_TUNE, sample_batch = setup(devices)
+    jax, aj, CostModel, CostWeights, build_space, DEFAULT_TUNE, sample_batch = setup(devices)
     assert len(jax.devices()) == devices, jax.devices()
     sc = aj.paper_scenario()
     grad_mode = "forward" if mode == "jacfwd" else "reverse"
@@ -54,8 +54,10 @@ def one_config(mode, B, horizon, dt, precision, reps, devices=1):
         mode, mode[len("grad_"):])
     opts = aj.SimOptions(dt=dt, horizon=horizon, save_every=None, precision=precision,
                          checkpoint=ck)
-    m = CostModel(sc, ParamSpace(DEFAULT_TUNE), opts, CostWeights(), gradient=grad_mode)
-    th = m.space.to_theta(sc)
+    params = aj.PaperController().default_params(sc)
+    m = CostModel(sc, build_space(DEFAULT_TUNE, params), opts, CostWeights(), gradient=grad_mode,
+                  params=params)
+    th = m.space.to_theta(params)
     batch = sample_batch(jax.random.key(0), B, sc, None)
     fv = lambda: m.value(th, batch)  # noqa: E731
     fg = lambda: m.value_and_grad(th, batch)  # noqa: E731
@@ -137,15 +139,17 @@ def bench_flops(a):
     sc = aj.paper_scenario()
     plant = aj.NominalPlant(sc.vehicle)
     controller = aj.PaperController("transition")
+    cp = controller.default_params(sc)
     B = 256
     q = jax.tree.map(lambda x: jnp.full((B,), x, jnp.float64), sc.initial)
-    th = {k: jnp.log(jnp.float64(getattr(sc.gains, k))) for k in sc.gains._fields}
+    th = {k: jnp.log(jnp.float64(getattr(cp.gains, k))) for k in cp.gains._fields}
 
     def rhs(q, th):
-        g = sc.gains._replace(**{k: jnp.exp(v) for k, v in th.items()})
+        g = cp.gains._replace(**{k: jnp.exp(v) for k, v in th.items()})
         # z = (q, plant_state, controller_state): neither the nominal plant nor the
         # paper's controller has a state of its own
-        return aj.closed_loop_rhs(0.0, (q, (), ()), sc._replace(gains=g), plant, controller)[0]
+        return aj.closed_loop_rhs(0.0, (q, (), ()), sc, plant, controller,
+                                  cp._replace(gains=g))[0]
 
     def jvp(q, th, dq, dth):
         return jax.jvp(rhs, (q, th), (dq, dth))

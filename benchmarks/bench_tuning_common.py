@@ -16,9 +16,9 @@ def setup(devices=None):
     if devices:
         jax.config.update("jax_num_cpu_devices", int(devices))
     import auvjax as aj
-    from tuning import DEFAULT_TUNE, CostModel, CostWeights, ParamSpace, sample_batch
+    from tuning import DEFAULT_TUNE, CostModel, CostWeights, build_space, sample_batch
 
-    return jax, aj, CostModel, CostWeights, ParamSpace, DEFAULT_TUNE, sample_batch
+    return jax, aj, CostModel, CostWeights, build_space, DEFAULT_TUNE, sample_batch
 
 
 def rss_gib():

@@ -21,10 +21,11 @@ import time
 from bench_tuning_common import machine, setup
 
 
-def _space(a, sc, mc):
-    """The tuned parameter space of ``--space``: ``constants`` (the 7 gains of Table 3) or
-    ``schedule`` (8-knot speed schedules of k0-k5 and the 8-knot spline transition with
-    u1, u2: 57 coordinates), built by the tuner's own ``[tuning]`` settings."""
+def _space(a, sc, params, mc):
+    """The tuned parameter space of ``--space`` around the paper controller's parameters
+    ``params``: ``constants`` (the 7 gains of Table 3) or ``schedule`` (8-knot speed
+    schedules of k0-k5 and the 8-knot spline transition with u1, u2: 57 coordinates),
+    built by the tuner's own ``[tuning]`` settings."""
     import dataclasses
 
     import auvjax as aj
@@ -34,7 +35,7 @@ def _space(a, sc, mc):
     if a.space == "schedule":
         s = dataclasses.replace(s, schedule="speed", knots=8, transition_shape="spline",
                                 shape_knots=8)
-    return s.space(sc, None, mc)
+    return s.space(params, scenario=sc, mc=mc)
 
 
 def bench_compare(a):
@@ -43,10 +44,10 @@ def bench_compare(a):
     import numpy as np
     from jax.flatten_util import ravel_pytree
 
-    import auvjax
+    from auvjax.batch import default_cpu_devices
 
-    jax, aj, CostModel, CostWeights, ParamSpace, DEFAULT_TUNE, sample_batch = setup(
-        a.devices or auvjax.default_cpu_devices())
+    jax, aj, CostModel, CostWeights, build_space, DEFAULT_TUNE, sample_batch = setup(
+        a.devices or default_cpu_devices())
     print(f"{len(jax.devices())} device(s): Adam's gradient batch and the CMA-ES / random "
           f"search populations alike are split over them; load average {os.getloadavg()}",
           flush=True)
@@ -58,12 +59,13 @@ def bench_compare(a):
     import tuning
 
     sc = aj.paper_scenario()
-    space = _space(a, sc, None)
+    params = aj.PaperController().default_params(sc)
+    space = _space(a, sc, params, None)
     grad = a.gradient or ("forward" if a.space == "constants" else "reverse")
     opts = aj.SimOptions(dt=a.dt, horizon=a.horizon, save_every=None, precision="float64",
                          checkpoint=grad == "reverse")
-    m = CostModel(sc, space, opts, CostWeights(), gradient=grad)
-    th0 = space.to_theta(sc)
+    m = CostModel(sc, space, opts, CostWeights(), gradient=grad, params=params)
+    th0 = space.to_theta(params)
     x0, unravel = ravel_pytree(jax.tree.map(jnp.asarray, th0))
     x0 = np.asarray(x0)
     d, pop = x0.size, a.popsize
@@ -182,11 +184,12 @@ def bench_robust(a):
     import numpy as np
     from jax.flatten_util import ravel_pytree
 
-    import auvjax
+    from auvjax.batch import default_cpu_devices
 
-    jax, aj, CostModel, CostWeights, ParamSpace, DEFAULT_TUNE, sample_batch = setup(
-        a.devices or auvjax.default_cpu_devices())
+    jax, aj, CostModel, CostWeights, build_space, DEFAULT_TUNE, sample_batch = setup(
+        a.devices or default_cpu_devices())
     import tuning
+    from auvjax.batch import fetch_batch
     from tail_bound import tail_bound
 
     common = [f"tuning.horizon={a.horizon}", f"tuning.dt={a.dt}", f"tuning.batch={a.batch}",
@@ -211,14 +214,15 @@ def bench_robust(a):
             t = time.perf_counter()
             r = tuning.tune(cfg, s, progress=False)
             wall = time.perf_counter() - t
-            mc = cfg.sections["montecarlo"]
+            mc = aj.MonteCarlo.from_section(cfg.sections["montecarlo"])
             test = sample_batch(jax.random.key(a.test_seed), a.test, cfg.scenario, mc,
                                 aj.plant_from_config(cfg))
-            ev = dict(paper=r.model.evaluate(r.space.to_theta(cfg.scenario), test),
+            th_paper = r.space.to_theta(r.params)  # the starting (paper) parameters
+            ev = dict(paper=r.model.evaluate(th_paper, test),
                       tuned=r.model.evaluate(r.best_theta, test))
-            for k, th in (("paper", r.space.to_theta(cfg.scenario)), ("tuned", r.best_theta)):
+            for k, th in (("paper", th_paper), ("tuned", r.best_theta)):
                 # the test set's CVaR_0.1 whatever alpha the variant trained with
-                J_runs = aj.fetch_batch(r.model.run_terms(th, test)).J
+                J_runs = fetch_batch(r.model.run_terms(th, test)).J
                 ev[k]["cvar"] = float(tuning.cvar(J_runs, 0.1))
                 ev[k]["J_runs_mean"] = float(np.mean(np.asarray(J_runs)))
             n_par = int(ravel_pytree(jax.tree.map(np.asarray, r.best_theta))[0].size)
@@ -226,7 +230,7 @@ def bench_robust(a):
             if a.tail_bound:
                 t = time.perf_counter()
                 res[name]["tail_bound"] = tb = tail_bound(
-                    r, test, 0.1, a.tail_bound, [r.space.to_theta(cfg.scenario)])
+                    r, test, 0.1, a.tail_bound, [th_paper])
                 print(f"  tail bound ({a.tail_bound} steps per run, {time.perf_counter() - t:.0f} s): "
                       f"CVaR_0.1 {tb['cvar_tuned']:.5g}; tuning each tail run alone "
                       f"{tb['bound']:.5g}: at most {100 * tb['max_reduction']:.1f}% lower",

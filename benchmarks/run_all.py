@@ -392,8 +392,9 @@ def main(argv=None):
     os.makedirs(os.path.join(a.out, "run_all"), exist_ok=True)
     if not a.docs_only:
         import auvjax as aj
+        from auvjax.batch import default_cpu_devices
 
-        aj.set_cpu_devices(aj.default_cpu_devices())  # the montecarlo layout
+        aj.set_cpu_devices(default_cpu_devices())  # the montecarlo layout
         import jax
 
         jax.config.update("jax_enable_x64", True)

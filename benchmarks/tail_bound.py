@@ -24,8 +24,8 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-import auvjax as aj
 import tuning
+from auvjax.batch import fetch_batch
 
 
 def tail_bound(result, test, alpha: float = 0.1, steps: int = 40, starts=None) -> dict:
@@ -33,7 +33,7 @@ def tail_bound(result, test, alpha: float = 0.1, steps: int = 40, starts=None) -
     ``result.best_theta``) on the :class:`tuning.Batch` ``test``; ``starts``: starting
     points besides θ_m (``bench_tuning.py robust`` passes the paper's gains)."""
     model = result.model
-    J = np.asarray(aj.fetch_batch(model.run_terms(result.best_theta, test)).J)
+    J = np.asarray(fetch_batch(model.run_terms(result.best_theta, test)).J)
     # w* = dCVaR/dJ at J: 1/(alpha n) on the worst runs, the fractional rest on the next
     w_all = np.asarray(jax.grad(lambda j: tuning.cvar(j, alpha))(jnp.asarray(J)))
     tail = np.flatnonzero(w_all > 0)
@@ -51,7 +51,7 @@ def tail_bound(result, test, alpha: float = 0.1, steps: int = 40, starts=None) -
                 _, g = model.value_and_grad(th, run)
                 upd, state = opt.update(g, state, th)
                 th = optax.apply_updates(th, upd)
-                j = float(np.asarray(aj.fetch_batch(model.run_terms(th, run)).J)[0])
+                j = float(np.asarray(fetch_batch(model.run_terms(th, run)).J)[0])
                 if np.isfinite(j):
                     j_min = min(j_min, j)
         best.append(j_min)

@@ -53,6 +53,8 @@ class ControllerSpec(NamedTuple):
             ``[controller]`` keys (None: no keys).
         choices: the ``[sim]`` static choices that apply to it (``mode``,
             ``derivatives``); another one at a non-default value is refused.
+        sections: sections it reads besides those of :attr:`keys` (the paper's
+            ``[schedule]``).
     """
 
     name: str
@@ -62,6 +64,7 @@ class ControllerSpec(NamedTuple):
     keys: dict
     doc_class: Any = None
     choices: tuple = ()
+    sections: tuple = ()
 
     @property
     def own_keys(self) -> dict:
@@ -78,8 +81,9 @@ class ControllerSpec(NamedTuple):
     @property
     def reads(self) -> tuple:
         """The other sections its parameters come from (``vehicle``, ``gains``, ...)."""
-        used = {k.split(".")[0] for k in self.keys.values()} | {"vehicle"}
-        return tuple(s for s in ("vehicle", "gains", "transition", "reference") if s in used)
+        used = {k.split(".")[0] for k in self.keys.values()} | {"vehicle", *self.sections}
+        return tuple(s for s in ("vehicle", "gains", "transition", "reference", "schedule")
+                     if s in used)
 
     def path_of(self, key: str):
         """The leaf path of the config key ``section.key`` (None if it has none)."""
@@ -193,7 +197,7 @@ CONTROLLERS: dict[str, ControllerSpec] = {
         "smooth fully- to under-actuated transition (29)-(31); no current in its model",
         make=lambda sim: PaperController(mode=sim["mode"], derivatives=sim["derivatives"]),
         params=paper_params_from_sections, keys=_paper_keys(),
-        choices=("mode", "derivatives")),
+        choices=("mode", "derivatives"), sections=("schedule",)),
     "paper-current": ControllerSpec(
         name="paper-current",
         summary="the paper's law with an estimate of an unknown current (velocity over "
@@ -203,7 +207,7 @@ CONTROLLERS: dict[str, ControllerSpec] = {
             **_own(sections, PaperCurrentParams),
             paper=paper_params_from_sections(sections, vehicle)),
         keys={"gamma": "controller.gamma", **_paper_keys("paper.")},
-        doc_class=PaperCurrentParams, choices=("mode",)),
+        doc_class=PaperCurrentParams, choices=("mode",), sections=("schedule",)),
     "ilos-pid": ControllerSpec(
         name="ilos-pid",
         summary="the standard baseline: integral LOS guidance (Borhaug, Pavlov & "

@@ -8,7 +8,7 @@
 #
 # 1. runs the scenario of the paper's Section 4 (S-shaped path of Table 2, vehicle of
 #    Table 1, gains of Table 3, start at (60, -20) m with u(0) = 0.1 m/s),
-# 2. draws the counterparts of the paper's Figs. 3-10 with `auvjax.plots`,
+# 2. draws the counterparts of the paper's Figs. 3-10 with `auvjax.plots.paper`,
 # 3. checks the run against the closed forms the paper's laws imply,
 # 4. shows why auvjax does **not** implement the printed yaw-rate derivative (17)-(19):
 #    with the printed formulas the Lyapunov function V2 of (13) rises; with the
@@ -38,28 +38,33 @@ from IPython.display import Markdown, display
 jax.config.update("jax_enable_x64", True)
 
 import auvjax as aj
-from auvjax import plots
+from auvjax.batch import cast
+from auvjax.controllers.paper import sin_difference_quotient, yaw_rates
+from auvjax.plots import paper as plots
 
 # %% [markdown]
 # ## 1. The scenario of Section 4
 #
-# `aj.paper_scenario()` holds every number of Sec. 4 as a pytree. Where the paper
-# contradicts itself we follow the consistent value (u2 = 1.5 m/s, notes C1 in
-# `docs/paper-notes.md`); the vehicle length L of the look-ahead (6) is not given and
-# defaults to 2 m (notes B3).
+# `aj.paper_scenario()` holds the world of Sec. 4 as a pytree (vehicle, initial state,
+# path); the controller's numbers (Table 3 gains, the transition thresholds of (29), the
+# references, the controller's model of the vehicle) are the controller's own parameter
+# pytree, `aj.PaperController().default_params(sc)`. Where the paper contradicts itself
+# we follow the consistent value (u2 = 1.5 m/s, notes C1 in `docs/paper-notes.md`); the
+# vehicle length L of the look-ahead (6) is not given and defaults to 2 m (notes B3).
 
 # %%
 sc = aj.paper_scenario()
+cp = aj.PaperController().default_params(sc)
 print("Table 1:", sc.vehicle)
-print("Table 3:", sc.gains)
-print("transition (29):", sc.transition, " reference:", sc.reference)
+print("Table 3:", cp.gains)
+print("transition (29):", cp.transition, " reference:", cp.reference)
 print("initial state:", sc.initial)
 print("path (32), Table 2:", sc.path)
 
 # %%
 opts = aj.SimOptions(dt=0.01, horizon=HORIZON, save_every=10, precision="float64")
 sol = aj.simulate(sc, opts)
-summary = aj.summarize(sol, sc, opts)
+summary = aj.summarize_run(sol)
 traj = jax.tree.map(np.asarray, sol.trajectory)
 print(summary["status"], "t_end =", summary["t_end"], "s")
 print("transition window 0 < f < 1:", summary["transition"])
@@ -70,25 +75,25 @@ print("final errors:", summary["final_errors"])
 #
 # The hull in Fig. 4 is drawn larger than L so that it is visible at the path's scale
 # (the legend says by how much). Fig. 10 is Fig. 9 for the slack factor k_u = 0.5: the
-# same compiled program reruns with a different gain (gains are traced leaves, so no
-# recompilation).
+# same compiled program reruns with different parameters (the gains are traced leaves of
+# the controller's parameters, so no recompilation).
 
 # %%
 path_xy, target_xy = plots.path_samples(sc.path, traj.eta)
 tr = summary["transition"]
-display(plots.fig_transition(sc.transition.u1, sc.transition.u2, k_us=(1.0, 0.5)))
+display(plots.fig_transition(cp.transition.u1, cp.transition.u2, k_us=(1.0, 0.5)))
 display(plots.fig_path(traj, path_xy, target_xy, L=sc.vehicle.L))
 display(plots.fig_errors(traj))
-display(plots.fig_velocities(traj, sc.reference.u_d))
+display(plots.fig_velocities(traj, cp.reference.u_d))
 display(plots.fig_target_speed(traj))
 display(plots.fig_sideslip(traj))
 display(plots.fig_controls(traj, 1.0, window=(tr["start"], tr["end"]),
                             full_end=tr["fully_actuated_end"]))
 
 # %%
-sc05 = sc._replace(gains=sc.gains._replace(k_u=0.5))
-sol05 = aj.simulate(sc05, opts)
-s05 = aj.summarize(sol05, sc05, opts)
+cp05 = cp._replace(gains=cp.gains._replace(k_u=0.5))
+sol05 = aj.simulate(sc, opts, params=cp05)
+s05 = aj.summarize_run(sol05, params=cp05)
 traj05 = jax.tree.map(np.asarray, sol05.trajectory)
 t05 = s05["transition"]
 display(plots.fig_controls(traj05, 0.5, window=(t05["start"], t05["end"]),
@@ -107,11 +112,11 @@ print("k_u = 0.5: fully actuated until", t05["start"], "s; transition ends at", 
 # * With v(0) = 0 and beta_d = 0, beta stays exactly 0 while f = 0 (notes B5).
 
 # %%
-u0, ud, k4 = sc.initial.u, sc.reference.u_d, sc.gains.k4
+u0, ud, k4 = sc.initial.u, cp.reference.u_d, cp.gains.k4
 u_exact = ud - (ud - u0) * np.exp(-k4 * traj.t)
 print("max |u - closed form| =", np.max(np.abs(traj.u - u_exact)), "m/s")
-t_start = math.log((ud - u0) / (ud - sc.transition.u1)) / k4
-t_end = math.log((ud - u0) / (ud - sc.transition.u2)) / k4
+t_start = math.log((ud - u0) / (ud - cp.transition.u1)) / k4
+t_end = math.log((ud - u0) / (ud - cp.transition.u2)) / k4
 print(f"transition: closed form [{t_start:.3f}, {t_end:.3f}] s, "
       f"run [{tr['start']:.3f}, {tr['end']:.3f}] s")
 full = traj.t < t_start
@@ -138,9 +143,10 @@ print("largest V2 increase over one RK4 step:", float(sol.metrics.max_dV2),
 #
 # **What is implemented here (honestly).** The package contains only the corrected law.
 # Below, *in this notebook only*, `control_variant` takes auvjax's corrected rates
-# (`aj.yaw_rates` with `derivatives="analytic"`: the rate `b` of (12) along the flow and its
-# r-dependence `a`, with `r_d_dot = (b + a c) / (1 - a)`) and, for each erratum whose
-# weight `w_i = 1`, replaces the corrected term by the printed one:
+# (`auvjax.controllers.paper.yaw_rates` with `derivatives="analytic"`: the rate `b` of
+# (12) along the flow and its r-dependence `a`, with `r_d_dot = (b + a c) / (1 - a)`)
+# and, for each erratum whose weight `w_i = 1`, replaces the corrected term by the
+# printed one:
 #
 # * A1 adds `(k2 - k1)(psi_e_dot - psi_los_dot)` back;
 # * A2 adds `d/dt[y_e v_t S]` back (removing it from `r_d_dot`);
@@ -162,19 +168,20 @@ from functools import partial
 ERRATA = ("A1 k1 for k2", "A2 no d/dt[y_e v_t S]", "A3 v_t^2/v_t", "A7 f-unaware (18)")
 
 
-def control_variant(q, sc, w, mode="transition"):
-    """Forces of (16)/(31) and V2 (13), with the printed terms weighted in by w (4,)."""
-    cp = sc.controller()
+def control_variant(q, sc, cp, w, mode="transition"):
+    """Forces of (16)/(31) and V2 (13), with the printed terms weighted in by w (4,);
+    cp: the controller's parameters (aj.PaperParams)."""
     vp, g = cp.vehicle, cp.gains
-    sg, rt = aj.yaw_rates(q, cp, sc.path, mode, derivatives="analytic")  # the corrected law
+    sg, rt = yaw_rates(q, cp, sc.path, mode, derivatives="analytic")  # the corrected law
     u, v, r = q.u, q.v, q.r
     fl, v_t, e = sg.flow, sg.v_t, sg.e
     v_t_dot = (u * fl.u + v * fl.v) / v_t
+    # the error dynamics (5): y_e_dot and psi_e_dot along the flow
     _, y_e_dot, psi_e_dot = aj.error_dynamics(e, sg.geo.c_c, sg.s_dot, v_t, r, sg.beta_dot)
     # A1: -k1 instead of -k2 in front of (psi_e_dot - psi_los_dot)
     d_a1 = (g.k2 - g.k1) * (psi_e_dot - rt.psi_los_dot)
     # A2: the printed law lacks -d/dt[y_e v_t S(psi_e, psi_los)]
-    S, S_dot = jax.jvp(aj.sin_difference_quotient, (e.psi_e, sg.psi_los),
+    S, S_dot = jax.jvp(sin_difference_quotient, (e.psi_e, sg.psi_los),
                        (psi_e_dot, rt.psi_los_dot))
     d_a2 = (y_e_dot * v_t + e.y_e * v_t_dot) * S + e.y_e * v_t * S_dot
     # A3: -2 (v_t^2/v_t) beta_dot instead of -2 (v_t_dot/v_t) beta_dot in (17);
@@ -194,24 +201,24 @@ def control_variant(q, sc, w, mode="transition"):
     return (sg.tau_u, sg.tau_v, tau_r), sg.s_dot, fl.eta, V2
 
 
-def rhs(q, sc, w):
+def rhs(q, sc, cp, w):
     """Closed loop: kinematics (1), exact dynamics (2), target s_dot (9), eta_dot."""
-    (tu, tv, tr_), s_dot, eta_dot, V2 = control_variant(q, sc, w)
+    (tu, tv, tr_), s_dot, eta_dot, V2 = control_variant(q, sc, cp, w)
     xd, yd, pd = aj.kinematics(q.psi, q.u, q.v, q.r)
     ud, vd, rd = aj.body_accelerations(sc.vehicle, q.u, q.v, q.r, tu, tv, tr_)
     return aj.State(xd, yd, pd, ud, vd, rd, s_dot, eta_dot), V2
 
 
 @partial(jax.jit, static_argnames=("n_steps", "every"))
-def run_variant(sc, w, dt, n_steps, every):
+def run_variant(sc, cp, w, dt, n_steps, every):
     """Classical RK4 (as auvjax), V2 saved every `every` steps."""
     add = lambda q, k, h: jax.tree.map(lambda a_, b_: a_ + h * b_, q, k)
 
     def step(q, _):
-        k1, V2 = rhs(q, sc, w)
-        k2, _ = rhs(add(q, k1, dt / 2), sc, w)
-        k3, _ = rhs(add(q, k2, dt / 2), sc, w)
-        k4_, _ = rhs(add(q, k3, dt), sc, w)
+        k1, V2 = rhs(q, sc, cp, w)
+        k2, _ = rhs(add(q, k1, dt / 2), sc, cp, w)
+        k3, _ = rhs(add(q, k2, dt / 2), sc, cp, w)
+        k4_, _ = rhs(add(q, k3, dt), sc, cp, w)
         q = jax.tree.map(lambda a_, b1, b2, b3, b4: a_ + dt / 6 * (b1 + 2 * b2 + 2 * b3 + b4),
                          q, k1, k2, k3, k4_)
         return q, V2
@@ -226,8 +233,8 @@ def run_variant(sc, w, dt, n_steps, every):
 W = np.array([[0, 0, 0, 0], [1, 1, 1, 1], [1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0],
               [0, 0, 0, 1]], dtype=float)
 names = ["corrected (auvjax)", "printed (17)-(19)"] + [f"only {e}" for e in ERRATA]
-sc64 = aj.cast(sc, jnp.float64)
-V2 = np.asarray(jax.vmap(lambda w: run_variant(sc64, w, jnp.float64(opts.dt),
+sc64, cp64 = cast(sc, jnp.float64), cast(cp, jnp.float64)
+V2 = np.asarray(jax.vmap(lambda w: run_variant(sc64, cp64, w, jnp.float64(opts.dt),
                                                n_steps=opts.n_steps, every=10))(jnp.asarray(W)))
 t = np.arange(V2.shape[1]) * opts.dt * 10
 err = np.max(np.abs(V2[0] - traj.V2[:-1]))

@@ -34,11 +34,12 @@ from pathlib import Path
 import jax
 
 import auvjax as aj
-from auvjax.animate import animate_runs
+from auvjax.batch import default_cpu_devices
+from auvjax.plots.animate import animate_runs
 
 # One XLA CPU device does not keep several cores busy; ask for one device per core.
 # This must happen before JAX's first computation (see `aj.set_cpu_devices`).
-aj.set_cpu_devices(aj.default_cpu_devices())
+aj.set_cpu_devices(default_cpu_devices())
 jax.config.update("jax_enable_x64", True)
 
 import numpy as np
@@ -50,15 +51,17 @@ print("JAX devices:", jax.devices())
 # %% [markdown]
 # ## 1. Sampling the batch
 #
-# The `[montecarlo]` keys (see `docs/guide.md`) describe the distributions; run `i`
-# uses `jax.random.fold_in(key, i)`, so the first m runs of a batch of n are the runs
-# of a batch of m.
+# An `aj.MonteCarlo` spec (the typed `[montecarlo]` section, see `docs/guide.md`,
+# validated when built) describes the distributions; `check_vehicle` refuses an
+# uncertainty box that holds a plant with a non-positive mass. Run `i` uses
+# `jax.random.fold_in(key, i)`, so the first m runs of a batch of n are the runs of a
+# batch of m.
 
 # %%
 sc = aj.paper_scenario()
-mc = aj.check_montecarlo({"offset": "disc", "offset_min": 5.0, "offset_max": 30.0,
-                          "heading_min": -np.pi, "heading_max": np.pi,
-                          "u0_min": 0.05, "u0_max": 1.0, "rel_all": 0.2}, sc.vehicle)
+mc = aj.MonteCarlo(offset="disc", offset_min=5.0, offset_max=30.0, heading_min=-np.pi,
+                   heading_max=np.pi, u0_min=0.05, u0_max=1.0, rel_all=0.2)
+mc.check_vehicle(sc.vehicle)
 initial, plant = aj.sample_runs(jax.random.key(0), N_RUNS, sc, mc)
 opts = aj.SimOptions(dt=0.01, horizon=HORIZON, save_every=None, precision="float64")
 print({k: np.round(np.asarray(v)[:4], 3).tolist() for k, v in initial._asdict().items()
@@ -155,7 +158,7 @@ assert np.all(np.isfinite(np.asarray(batch.metrics["ise_y_e"])))  # never NaN
 # %% [markdown]
 # ## 4. Several runs animated at once
 #
-# `auvjax.animate.animate_runs` takes a batched trajectory and draws every run's hull,
+# `auvjax.plots.animate.animate_runs` takes a batched trajectory and draws every run's hull,
 # virtual target and LOS point (`auvjax animate --from DIR` does the same for the
 # output of `auvjax montecarlo --out DIR`).
 

@@ -46,6 +46,7 @@ from matplotlib.figure import Figure
 
 import auvjax as aj
 import tuning
+from auvjax.config import controller_spec
 
 # %% [markdown]
 # ## 1. The configuration
@@ -70,7 +71,7 @@ result = tuning.tune(cfg, settings, out_dir=None, progress=False)
 print(f"{result.step} steps; best held-out cost at step {result.best_step}: "
       f"{result.best_heldout:.4g} (Table 3 gains: {result.baseline['J']:.4g})")
 rows = ["| gain | Table 3 | tuned |", "|---|---|---|"]
-paper = dict(cfg.scenario.gains._asdict())
+paper = dict(cfg.params.gains._asdict())  # the configured controller's parameters
 for k, v in result.best_values.items():
     rows.append(f"| {k} | {paper.get(k, float('nan')):.4g} | {v:.4g} |")
 display(Markdown("\n".join(rows)))
@@ -89,11 +90,13 @@ display(tuning.loss_figure(result))
 #
 # The held-out batch chose the gains, so it is not an unbiased judge. We draw a test
 # batch from another key and score both sets of gains on it with the training
-# horizon (`CostModel.evaluate`).
+# horizon (`CostModel.evaluate`). θ is a dict of the tuned leaves of the controller's
+# parameters (`result.space.to_theta(params)`).
 
 # %%
-test = tuning.sample_batch(jax.random.key(12345), N_TEST, cfg.scenario, cfg.sections["montecarlo"])
-theta0 = result.space.to_theta(cfg.scenario)
+mc = aj.MonteCarlo.from_section(cfg.sections["montecarlo"])
+test = tuning.sample_batch(jax.random.key(12345), N_TEST, cfg.scenario, mc)
+theta0 = result.space.to_theta(result.params)
 before = result.model.evaluate(theta0, test)
 after = result.model.evaluate(result.best_theta, test)
 rows = ["| on the test batch | Table 3 | tuned |", "|---|---|---|"]
@@ -106,11 +109,12 @@ display(Markdown("\n".join(rows)))
 # ## 4. Before and after, on the paper's scenario
 
 # %%
-sc0 = cfg.scenario
-sc1 = result.space.apply(result.best_theta, sc0)
-sc1 = jax.tree.map(lambda a: float(a) if np.ndim(a) == 0 else a, sc1)
+sc0, p0 = cfg.scenario, cfg.params
+p1 = result.space.apply(result.best_theta, p0)  # the tuned controller parameters
+p1 = jax.tree.map(lambda a: float(a) if np.ndim(a) == 0 else a, p1)
 opts = aj.SimOptions(dt=0.01, horizon=SIM_HORIZON, save_every=10, precision="float64")
-runs = {"Table 3": aj.simulate(sc0, opts), "tuned": aj.simulate(sc1, opts)}
+runs = {"Table 3": aj.simulate(sc0, opts, params=p0),
+        "tuned": aj.simulate(sc0, opts, params=p1)}
 fig = Figure(figsize=(7.0, 7.5), layout="constrained")
 ax0, *axs = fig.subplots(4, 1, gridspec_kw={"height_ratios": (2.2, 1, 1, 1)})
 eta_max = max(float(np.max(np.asarray(s.trajectory.eta))) for s in runs.values())
@@ -171,7 +175,8 @@ cfg_s = aj.load_config(overrides=[
     "tuning.gradient=reverse", "tuning.learning_rate=0.1", *SCHED,
 ])
 settings_s = tuning.settings_from_config(cfg_s)
-space_s = settings_s.space(cfg_s.scenario, None, cfg_s.sections["montecarlo"])
+space_s = settings_s.space(cfg_s.params, scenario=cfg_s.scenario,
+                           mc=aj.MonteCarlo.from_section(cfg_s.sections["montecarlo"]))
 print(f"scheduled gains {space_s.scheduled} at {len(space_s.speeds)} speeds "
       f"{np.round(space_s.speeds, 3)} m/s; scalars {space_s.names}; "
       f"{space_s.shape_knots} shape knots")
@@ -180,9 +185,9 @@ print(f"held-out cost: paper {result_s.baseline['J']:.4g} -> {result_s.best_held
       f"(best step {result_s.best_step})")
 
 # %%
-sc_s = result_s.space.apply(result_s.space.arrays(result_s.best_theta), cfg_s.scenario)
-display(tuning.schedule_figure(cfg_s.scenario, sc_s, result_s.space))
-display(tuning.transition_figure(cfg_s.scenario, sc_s))
+p_s = result_s.space.apply(result_s.space.arrays(result_s.best_theta), cfg_s.params)
+display(tuning.schedule_figure(cfg_s.params, p_s, result_s.space))
+display(tuning.transition_figure(cfg_s.params, p_s))
 
 # %% [markdown]
 # The tuned schedule and shape go to `gains.toml` as `[schedule]` (knot speeds and the
@@ -191,14 +196,15 @@ display(tuning.transition_figure(cfg_s.scenario, sc_s))
 # along the tuned run:
 
 # %%
-text = aj.to_toml(tuning.sections_of(result_s.best_values, cfg_s.scenario,
-                                             result_s.space))
+keys = controller_spec(cfg_s.sections["controller"]["type"]).keys  # leaf path -> key
+text = aj.to_toml(tuning.sections_of(result_s.best_values, result_s.space, keys,
+                                     cfg_s.params))
 print(text)
 import tomllib
 
-sc_back = aj.load_config(doc=tomllib.loads(text)).scenario
+back = aj.load_config(doc=tomllib.loads(text))
 opts_s = aj.SimOptions(dt=0.02, horizon=SIM_HORIZON / 2, save_every=5, precision="float64")
-sol_s = aj.simulate(sc_back, opts_s)
+sol_s = aj.simulate(back.scenario, opts_s, controller=back.controller, params=back.params)
 V2 = np.asarray(sol_s.trajectory.V2)
 print(f"{sol_s.status_name()}: max increase of V2 over a step = "
       f"{np.max(np.diff(V2)) / V2[0]:.2e} V2(0); V2 falls {V2[0]:.4g} -> {V2[-1]:.4g}")
@@ -227,10 +233,11 @@ for obj in ("mean", "cvar"):
                                       progress=False))
 cfg_r, res_mean = robust["mean"]
 plant_r = aj.plant_from_config(cfg_r)
-test_r = tuning.sample_batch(jax.random.key(777), max(N_TEST, 10), cfg_r.scenario,
-                             cfg_r.sections["montecarlo"], plant_r)
+mc_r = aj.MonteCarlo.from_section(cfg_r.sections["montecarlo"])
+test_r = tuning.sample_batch(jax.random.key(777), max(N_TEST, 10), cfg_r.scenario, mc_r,
+                             plant_r)
 rows = ["| on the test batch | mean J | CVaR_0.1 | diverged |", "|---|---|---|---|"]
-th0 = res_mean.space.to_theta(cfg_r.scenario)
+th0 = res_mean.space.to_theta(res_mean.params)
 for name, (c, res) in [("Table 3", robust["mean"])] + list(robust.items()):
     th = th0 if name == "Table 3" else res.space.arrays(res.best_theta)
     ev = res.model.evaluate(th, test_r)

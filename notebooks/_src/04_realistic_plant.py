@@ -5,7 +5,8 @@
 # controller keeps its nominal model and laws, but drives a `RealisticPlant`
 # (`auvjax.plants.realistic`): an ocean current it does not know, forces clipped at the
 # actuators' limits, a tunnel thruster whose sway force fades with forward speed, and
-# a lateral-thruster failure. Under each condition we run the four controller modes:
+# a lateral-thruster failure. Under each condition we run the four controller modes
+# (the `mode` field of `aj.PaperController`):
 #
 # | mode | sway force |
 # |---|---|
@@ -39,11 +40,12 @@ from IPython.display import Markdown, display
 from matplotlib.figure import Figure
 
 import auvjax as aj
-from auvjax import COMPARE_MODES, compare_metrics, markdown_table, scenario_description
+from auvjax.config import scenario_description, scenario_file
+from auvjax.reports import COMPARE_MODES, compare_metrics, markdown_table
 
 CONDITIONS = ("paper", "current", "thruster-limited", "thruster-failure")
 for name in CONDITIONS:
-    print(f"{name:18s} {scenario_description(aj.scenario_file(name))}")
+    print(f"{name:18s} {scenario_description(scenario_file(name))}")
 
 # %% [markdown]
 # ## 1. The runs
@@ -52,17 +54,19 @@ for name in CONDITIONS:
 # when every effect is off). For the nominal condition we pass a `RealisticPlant`
 # with every effect off instead: it computes the same forces (to rounding) and has the
 # same pytree structure as the other plants, so each mode compiles once for all four
-# conditions.
+# conditions. The mode is a static field of the controller: `dataclasses.replace` of the
+# configured `cfg.controller`, which runs with the configured parameters `cfg.params`.
 
 # %%
 runs = {}
 for name in CONDITIONS:
-    cfg = aj.load_config(files=[aj.scenario_file(name)],
+    cfg = aj.load_config(files=[scenario_file(name)],
                          overrides=[f"sim.horizon={HORIZON}", "sim.save_every=10"])
     plant = aj.plant_from_config(cfg) or aj.RealisticPlant(cfg.scenario.vehicle)
     for mode in COMPARE_MODES:
-        opts = dataclasses.replace(cfg.sim, mode=mode)
-        sol = jax.block_until_ready(aj.simulate(cfg.scenario, opts, plant))
+        controller = dataclasses.replace(cfg.controller, mode=mode)
+        sol = jax.block_until_ready(aj.simulate(cfg.scenario, cfg.sim, plant, controller,
+                                                cfg.params))
         runs[name, mode] = (cfg, sol)
     print(name, {m: runs[name, m][1].status_name() for m in COMPARE_MODES})
 

@@ -24,6 +24,7 @@ from .laws import check_choices as check_choices
 from .laws import control as control
 from .laws import yaw_rates as yaw_rates
 from .laws import yaw_reference as yaw_reference
+from .laws import sin_difference_quotient as sin_difference_quotient
 from .params import Gains as Gains
 from .params import PaperParams as PaperParams
 from .params import PaperSignals as PaperSignals

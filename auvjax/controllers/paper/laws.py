@@ -26,14 +26,15 @@ import jax.numpy as jnp
 
 from ..._guidance import (FrenetErrors, error_dynamics, frenet_errors_from_directions,
                           look_ahead, los_angle)
-from ..._numerics import atan2, sin_difference_quotient_given, sincos
+from ..._numerics import atan2, sin_difference_quotient, sin_difference_quotient_given, sincos
 from ..._path import curvature_derivatives, path_point
 from ..._state import State
 from ..._vehicle import body_accelerations, current_forces, kinematics
 from .params import Gains, PaperParams, PaperSignals, gains_at, tau_v_full
 from .transition import MODES, blend_factor
 
-__all__ = ["DERIVATIVES", "check_choices", "control", "yaw_reference", "yaw_rates"]
+__all__ = ["DERIVATIVES", "check_choices", "control", "sin_difference_quotient", "yaw_reference",
+           "yaw_rates"]
 
 #: How the paper controller obtains the rates of (12): ``analytic`` (the hand-derived
 #: chain rule, fast) or ``autodiff`` (``jax.linearize`` of the law, the definition).
