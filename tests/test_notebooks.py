@@ -4,8 +4,9 @@ Each runs at CI size (``AUVJAX_NB_SIZE=ci``; each notebook has one size knob at 
 top) with ``nbclient`` and ``ipykernel``; any cell error fails the test. The notebooks
 carry their own assertions (closed forms, V2 monotone under the corrected law and
 rising under the printed one, the transition's sway force never jumping like the
-switch's, ...). They are stored without outputs and must match their sources in
-``notebooks/_src`` (``python notebooks/_build.py`` rewrites them).
+switch's, ...). They are stored executed at full size, so that a code host shows their
+figures, each file at most 1 MB, and their cells must match their sources in
+``notebooks/_src`` (``python notebooks/_build.py`` rewrites and executes them).
 
 Deselect with ``-m "not notebooks"`` (each takes 20-80 s on a 2-core machine).
 """
@@ -39,11 +40,16 @@ def test_notebooks_exist_and_match_their_sources():
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
-def test_notebook_is_stored_without_outputs(path):
+def test_notebook_is_stored_executed(path):
+    assert path.stat().st_size <= 1_000_000
     nb = nbformat.read(path, as_version=4)
-    for cell in nb.cells:
-        if cell.cell_type == "code":
-            assert cell.outputs == [] and cell.execution_count is None, cell.source[:60]
+    assert nb.metadata.get("auvjax", {}).get("executed_size") == "full"
+    code = [c for c in nb.cells if c.cell_type == "code"]
+    # every cell ran, in order, without an error, and the figures are there
+    assert [c.execution_count for c in code] == list(range(1, len(code) + 1))
+    outputs = [o for c in code for o in c.outputs]
+    assert not [o for o in outputs if o.output_type == "error"]
+    assert any("image/png" in o.get("data", {}) for o in outputs)
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
