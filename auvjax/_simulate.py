@@ -266,7 +266,7 @@ def _save_pointwise(prim, *_, **params):
 
 def _scan_steps(step, c, n, scheme):
     """``n`` applications of ``step`` to the carry ``c`` with the reverse-mode
-    checkpointing ``scheme`` (:data:`auvjax.CHECKPOINTS`, or ``None``)."""
+    checkpointing ``scheme`` (:data:`CHECKPOINTS` of :mod:`auvjax._options`, or ``None``)."""
     if scheme is not None:
         policy = _save_pointwise if scheme == "pointwise" else None
         step = jax.checkpoint(step, prevent_cse=False, policy=policy)

@@ -26,9 +26,10 @@ class VehicleParams(NamedTuple):
         L: longitudinal length [m], used by the look-ahead distance of (6). Not given
             by the paper (notes B3); default 2 m.
 
-    The derived quantities of (3) are properties. Condition (20), ``m_u < m_v``, is
-    checked by :func:`auvjax.check_scenario`, not here, so that the tuple stays a plain
-    pytree that JAX can rebuild with tracers.
+    The derived quantities of (3) are properties. Condition (20), ``m_u < m_v``, is a
+    condition of the paper's controller on its model, checked by
+    :func:`auvjax.controllers.paper.check_params`, not here, so that the tuple stays a
+    plain pytree that JAX can rebuild with tracers.
     """
 
     m: float = 185.0

@@ -333,7 +333,7 @@ class CostModel:
             :class:`auvjax.RealisticPlant` whose effects (current, limits, lag, lateral
             thruster, failure) every run gets, e.g. ``auvjax.plant_from_config(cfg)``.
             Its ``vehicle`` is replaced per run by the sampled one with
-            ``plant_errors`` applied (:func:`auvjax.plant_of_run`).
+            ``plant_errors`` applied (:func:`auvjax.batch.plant_of_run`).
         plant_errors: ``{Table 1 name: relative error}`` of the plant (``[plant]
             error_*``); ``None``: none.
         devices: the JAX devices a batch is split over (default: all of

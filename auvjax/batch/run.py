@@ -10,7 +10,7 @@ entries perturbed), simulated as ``NominalPlant(perturbed)`` while the controlle
 the scenario's nominal vehicle. A :class:`auvjax.RealisticPlant` template (``[plant]``:
 current, thrust limits, lag, lateral thruster, failure, model error ``error_*``) may be
 given too: every run then gets its effects, with the run's vehicle and the ``error_*``
-applied on top (:func:`auvjax.plant_of_run`).
+applied on top (:func:`auvjax.batch.plant_of_run`).
 
 Status of a run: :data:`auvjax.MC_STATUS` (the table is in :mod:`auvjax._status`).
 """

@@ -9,7 +9,7 @@ reads) and ``OUT/figures/`` (spaghetti plot, start positions by status, metric C
 
 The ``[plant]`` section applies to every run: its effects (current, thrust limits,
 lag, lateral thruster, failure) and its ``error_*`` model error on top of the vehicle
-each run samples from ``[montecarlo]`` (:func:`auvjax.plant_of_run`).
+each run samples from ``[montecarlo]`` (:func:`auvjax.batch.plant_of_run`).
 
 The batch is split over all JAX devices (:func:`auvjax.run_batch`); on a CPU, ask for one
 host device per core first (:func:`auvjax.set_cpu_devices`, which ``auvjax

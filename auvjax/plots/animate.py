@@ -2,7 +2,7 @@
 
 One frame shows, for every run:
 
-* the vehicle as a hull polygon (:func:`auvjax.hull_outline`) at ``(x, y)`` rotated by
+* the vehicle as a hull polygon (``hull_outline`` of :mod:`auvjax._vehicle`) at ``(x, y)`` rotated by
   ``psi`` (1), drawn larger than the true length ``L`` so that it is visible at the
   path's scale (the factor is stated in the legend);
 * the virtual target ``P = p(eta)`` (Sec. 2, notes B8) and the LOS point

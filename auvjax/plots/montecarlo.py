@@ -95,7 +95,7 @@ _UNITS = {
 
 def plot_metric_cdfs(metrics: dict, mask, filename, title="metrics over finished runs"):
     """Empirical CDF of every metric over the runs selected by ``mask`` (finished runs:
-    diverged ones are excluded, as in :func:`auvjax.summarize`)."""
+    diverged ones are excluded, as in :func:`auvjax.summarize_batch`)."""
     plt = _plt()
     keys = list(metrics)
     ncol = 4

@@ -164,6 +164,6 @@ assert np.all(np.isfinite(np.asarray(batch.metrics["ise_y_e"])))  # never NaN
 
 # %%
 gif = Path(tempfile.mkdtemp()) / "mc.gif"
-info = animate_runs([traj], sc, gif, fps=12, max_frames=40 if SIZE == "ci" else 150)
+info = animate_runs([traj], sc, gif, fps=8, max_frames=40)  # 40 frames: a small notebook
 print(info)
 display(Image(filename=str(gif)))

@@ -17,7 +17,7 @@ of ``k_i(u_j) / k_i`` at the knot speeds ``u_j``. k_i(u) > 0 by construction; a
 schedule whose log-ratios are all 0 gives exactly ``k_i`` (``k_i * 1.0``). The
 controller's rates differentiate through k_i(u) (``dk_i/du * u_dot``): the hand rates
 add these terms, with ``dk_i/du`` by :func:`jax.jvp` of ``u -> k_i(u)``, and equal the
-autodiff rates (:func:`auvjax.yaw_rates`, tests/test_schedule.py).
+autodiff rates (:func:`auvjax.controllers.paper.yaw_rates`, tests/test_schedule.py).
 
 **Spline transition.** ``Transition.shape`` may hold the values of the transition
 factor f at K uniform knots on [u1, u2], 0 = f(u1) < ... < f(u2) = 1; then
