@@ -12,7 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 
 __all__ = ["SimOptions", "PRECISIONS", "CHECKPOINTS", "check_options", "checkpoint_scheme",
-           "run_dtype", "cast"]
+           "control_steps", "run_dtype", "cast"]
 
 #: Precisions of a run; ``None`` means JAX's default float.
 PRECISIONS = ("float32", "float64")
@@ -52,6 +52,11 @@ class SimOptions:
             every step is stored), ``True`` (the best measured scheme,
             :data:`CHECKPOINT_BEST`) or one of :data:`CHECKPOINTS`. The forward pass
             and the gradient's values are the same for all (to round-off).
+        control_rate: the controller's sampling rate ``1 / T_c`` [Hz]: it is evaluated
+            at ``t_j = j T_c`` and its outputs are held (zero-order hold) over the RK4
+            steps between (:func:`control_steps`; docs/guide.md "Sampled-data
+            control"). ``0`` (the default): continuous, evaluated in every RK4 stage.
+            ``T_c`` must be a whole number of steps ``dt``.
 
     The controller's own choices (the paper's ``mode`` and ``derivatives``) are fields
     of the controller (:class:`auvjax.PaperController`), not options of the run.
@@ -63,6 +68,7 @@ class SimOptions:
     precision: Optional[str] = None
     max_error: float = 1000.0
     checkpoint: bool | str = False
+    control_rate: float = 0.0
 
     @property
     def n_steps(self) -> int:
@@ -73,7 +79,7 @@ class SimOptions:
 def check_options(opts: SimOptions) -> int:
     """Validate :class:`SimOptions` (``ValueError`` naming ``sim.<key>``); return the
     number of steps."""
-    for key in ("dt", "horizon", "max_error"):
+    for key in ("dt", "horizon", "max_error", "control_rate"):
         val = getattr(opts, key)
         if isinstance(val, bool) or not isinstance(val, (int, float)):
             raise ValueError(f"sim.{key} must be a number, got {val!r}")
@@ -87,6 +93,7 @@ def check_options(opts: SimOptions) -> int:
         raise ValueError(f"sim.dt must be <= sim.horizon = {opts.horizon!r}, got {opts.dt!r}")
     if opts.max_error <= 0:
         raise ValueError(f"sim.max_error must be > 0, got {opts.max_error!r}")
+    control_steps(opts)
     checkpoint_scheme(opts.checkpoint)
     if opts.precision not in (None,) + PRECISIONS:
         raise ValueError(f"sim.precision must be 'float32' or 'float64', got {opts.precision!r}")
@@ -110,6 +117,26 @@ def check_options(opts: SimOptions) -> int:
                 f"horizon/dt = {n}"
             )
     return n
+
+
+def control_steps(opts: SimOptions) -> Optional[int]:
+    """RK4 steps per control period, ``T_c / dt = 1 / (control_rate dt)``, or ``None``
+    for continuous control (``control_rate = 0``); ``ValueError`` naming
+    ``sim.control_rate`` for a negative rate, one above the integration rate ``1 / dt``,
+    or a period that is not a whole number of steps (relative tolerance 1e-9)."""
+    rate, dt = opts.control_rate, opts.dt
+    if rate == 0:
+        return None
+    if rate < 0:
+        raise ValueError(f"sim.control_rate must be >= 0 [Hz] (0 = continuous), got {rate!r}")
+    if rate * dt > 1.0 + 1e-9:
+        raise ValueError(f"sim.control_rate = {rate!r} Hz must be <= the integration rate "
+                         f"1/sim.dt = {1.0 / dt!r} Hz")
+    m = round(1.0 / (rate * dt))
+    if abs(m * rate * dt - 1.0) > 1e-9:
+        raise ValueError(f"sim.control_rate = {rate!r} Hz: its period 1/rate = "
+                         f"{1.0 / rate:.6g} s must be a whole number of steps sim.dt = {dt!r} s")
+    return m
 
 
 def checkpoint_scheme(checkpoint):

@@ -1,10 +1,15 @@
-"""Fixed-step RK4 over the exact closed-loop ODE, scanned with ``lax.scan`` under jit.
+"""Fixed-step RK4 over the closed-loop ODE, scanned with ``lax.scan`` under jit.
 
-The controller (any :class:`auvjax.Controller`) is evaluated in every RK4 stage, so the
-integrator sees the true closed-loop vector field, not a zero-order hold; its own state
-is integrated with the vehicle's and the plant's. A run that diverges is flagged and
-frozen at its last valid state -- its outputs never contain NaN -- with a reason from
-:data:`auvjax.STATUS` (the table is in :mod:`auvjax._status`).
+Continuous control (the default): the controller (any :class:`auvjax.Controller`) is
+evaluated in every RK4 stage, so the integrator sees the true closed-loop vector field;
+its own state is integrated with the vehicle's and the plant's. Sampled-data control
+(:attr:`auvjax.SimOptions.control_rate`): the controller is evaluated at the control
+instants ``t_j = j T_c`` and everything it outputs -- the forces, the virtual target's
+rates and its own state's derivative -- is held over the RK4 steps of ``[t_j, t_j +
+T_c)`` while the plant stays continuous (docs/guide.md "Sampled-data control"). A run
+that diverges is flagged and frozen at its last valid state -- its outputs never
+contain NaN -- with a reason from :data:`auvjax.STATUS` (the table is in
+:mod:`auvjax._status`).
 """
 
 from __future__ import annotations
@@ -18,8 +23,10 @@ import jax.numpy as jnp
 
 from ._checks import check_scenario
 from ._guidance import FrenetErrors
+from ._hold import Held, apply_hold, held_rhs
 from ._numerics import TRIG_NAME
-from ._options import SimOptions, cast, check_options, checkpoint_scheme, run_dtype
+from ._options import (SimOptions, cast, check_options, checkpoint_scheme, control_steps,
+                       run_dtype)
 from ._scenario import Scenario
 from ._state import State
 from ._status import RK4_STABILITY, STATUS
@@ -115,11 +122,16 @@ def closed_loop_rhs(t, z, sc: Scenario, plant: Plant, controller: Controller, pa
     if params is None:
         params = controller.default_params(sc)
     out = controller(t, q, cs, sc.path, params, lateral_lost=plant.lateral_lost(t))
-    body, ps_dot, tau_act = plant.rhs(t, q, ps, (out.tau_u, out.tau_v, out.tau_r))
-    x_dot, y_dot, psi_dot, u_dot, v_dot, r_dot = body
-    dq = State(x=x_dot, y=y_dot, psi=psi_dot, u=u_dot, v=v_dot, r=r_dot, s=out.s_dot,
-               eta=out.eta_dot)
-    return (dq, ps_dot, out.state_dot), _Obs(t, q, out, tau_act)
+    dz, tau_act = held_rhs(t, z, Held.of(out), plant)
+    return dz, _Obs(t, q, out, tau_act)
+
+
+def _sampled_obs(t, z, held, instant, sc, plant, controller, params):
+    """``(obs, held)`` at ``(t, z)`` under sampled-data control (:func:`apply_hold`)."""
+    q, _, cs = z
+    out = controller(t, q, cs, sc.path, params, lateral_lost=plant.lateral_lost(t))
+    out, held = apply_hold(out, held, instant)
+    return _Obs(t, q, out, held_rhs(t, z, held, plant)[1]), held
 
 
 def _axpy(a, x, y):
@@ -164,6 +176,7 @@ class _Carry(NamedTuple):
     status: Any
     metrics: Metrics
     prev: Any  # (V2, tau_v) at the start of the last valid step (unset before step 1)
+    held: Any = ()  # sampled-data control: the Held outputs of the last step
 
 
 def _all_finite(tree):
@@ -211,10 +224,20 @@ def _accumulate(m: Metrics, o: _Obs, prev, dt, valid) -> Metrics:
     return _where(valid, new, m)
 
 
-def _step(carry: _Carry, rhs, dt, max_error, z_safe, zero):
+def _step(carry: _Carry, rhs, dt, max_error, z_safe, zero, sampled=None):
+    """One RK4 step of the closed loop ``rhs``, or, with ``sampled = (obs_fn, plant_fn,
+    hold)``, of the plant under the outputs held since the last control instant (one
+    every ``hold`` steps): ``obs_fn`` and ``plant_fn`` are :func:`_sampled_obs` and
+    :func:`held_rhs` bound to the run."""
     ok = carry.status == 0
     z_in = _where(ok, carry.z, z_safe)  # double where: never step a diverged state
-    z_new, obs = rk4_step(rhs, carry.t, z_in, dt, zero)
+    held = carry.held
+    if sampled is None:
+        z_new, obs = rk4_step(rhs, carry.t, z_in, dt, zero)
+    else:
+        obs_fn, plant_fn, hold = sampled
+        obs, held = obs_fn(carry.t, z_in, held, carry.k % hold == 0)
+        z_new, _ = rk4_step(partial(plant_fn, held=held), carry.t, z_in, dt, zero)
     out = obs.out
     reason = jnp.select(
         [
@@ -243,6 +266,7 @@ def _step(carry: _Carry, rhs, dt, max_error, z_safe, zero):
         status=jnp.where(ok, reason, carry.status),
         metrics=metrics,
         prev=_where(valid, (out.V, out.tau_v), carry.prev),
+        held=_where(valid, held, carry.held),
     )
     return new, obs
 
@@ -283,7 +307,10 @@ def _scan_steps(step, c, n, scheme):
 
 
 @partial(jax.jit, static_argnames=("n_steps", "save_every", "controller", "checkpoint"))
-def _solve(sc, plant, params, dt, max_error, *, n_steps, save_every, controller, checkpoint):
+def _solve(sc, plant, params, dt, max_error, hold, *, n_steps, save_every, controller,
+           checkpoint):
+    """The run; ``hold``: ``None`` (continuous control) or the RK4 steps per control
+    period, traced (every control rate of one ``dt`` shares a program)."""
     q0 = sc.initial
     z0 = (q0, plant.init(q0), controller.init(q0, params))
     t0 = jnp.zeros_like(dt)
@@ -292,7 +319,21 @@ def _solve(sc, plant, params, dt, max_error, *, n_steps, save_every, controller,
     out0 = zero[1].out
     carry = _Carry(z0, jnp.int32(0), t0, jnp.int32(0), _init_metrics(out0.V),
                    (out0.V, out0.tau_v))
-    step = partial(_step, rhs=rhs, dt=dt, max_error=max_error, z_safe=z0, zero=zero)
+    held0 = ()
+    if hold is None:
+        sampled = None
+        obs_at = lambda t, k, z, held: rhs(t, z)[1]  # noqa: E731
+    else:
+        obs_fn = partial(_sampled_obs, sc=sc, plant=plant, controller=controller,
+                         params=params)
+        plant_fn = partial(held_rhs, plant=plant)
+        held0 = Held.of(out0)
+        zero = _zeros_like_output(partial(plant_fn, held=held0), t0, z0)
+        carry = carry._replace(held=held0)
+        sampled = (obs_fn, plant_fn, hold)
+        obs_at = lambda t, k, z, held: obs_fn(t, z, held, k % hold == 0)[0]  # noqa: E731
+    step = partial(_step, rhs=rhs, dt=dt, max_error=max_error, z_safe=z0, zero=zero,
+                   sampled=sampled)
     scheme = checkpoint
 
     def run(c, n):
@@ -301,22 +342,23 @@ def _solve(sc, plant, params, dt, max_error, *, n_steps, save_every, controller,
     if save_every is None:
         carry = run(carry, n_steps)
         traj = None
-        _, final_obs = rhs(carry.t, carry.z)  # z is valid
+        final_obs = obs_at(carry.t, carry.k, carry.z, carry.held)  # z is valid
     else:
         # Save the state at the end of each chunk and evaluate the controller's
         # signals there afterwards: emitting per-step outputs from inside the loop
         # was measured slower on CPU.
         def chunk(c, _):
             c = run(c, save_every)
-            return c, c.z
+            return c, (c.z, c.k, c.held)
 
-        carry, zs = jax.lax.scan(chunk, carry, None, length=n_steps // save_every)
+        carry, saved = jax.lax.scan(chunk, carry, None, length=n_steps // save_every)
         # the samples, then the final state at its own time (z is valid), in one
         # vmapped evaluation: one more copy of the closed loop to trace, not two
-        zs = jax.tree.map(lambda a, b, c: jnp.concatenate([a[None], b, c[None]]),
-                          z0, zs, carry.z)
+        zs, ks, helds = jax.tree.map(lambda a, b, c: jnp.concatenate([a[None], b, c[None]]),
+                                     (z0, jnp.int32(0), held0), saved,
+                                     (carry.z, carry.k, carry.held))
         ts = jnp.arange(n_steps // save_every + 1).astype(dt.dtype) * (save_every * dt)
-        obs = jax.vmap(lambda t, z: rhs(t, z)[1])(jnp.append(ts, carry.t), zs)
+        obs = jax.vmap(obs_at)(jnp.append(ts, carry.t), ks, zs, helds)
         final_obs = jax.tree.map(lambda a: a[-1], obs)
         traj = jax.vmap(lambda o: controller.record(o.t, o.q, o.out, o.tau_act))(
             jax.tree.map(lambda a: a[:-1], obs))
@@ -369,6 +411,7 @@ def simulate(scenario: Scenario, options: SimOptions = SimOptions(), plant=None,
         'ok'
     """
     n_steps = check_options(options)
+    hold = control_steps(options)
     check_scenario(scenario)
     dtype = run_dtype(options.precision)
     controller = check_controller(controller)
@@ -382,6 +425,6 @@ def simulate(scenario: Scenario, options: SimOptions = SimOptions(), plant=None,
     sc, plant, params = cast(scenario, dtype), cast(plant, dtype), cast(params, dtype)
     return _solve(
         sc, plant, params, jnp.asarray(options.dt, dtype), jnp.asarray(options.max_error, dtype),
-        n_steps=n_steps, save_every=options.save_every, controller=controller,
+        None if hold is None else jnp.int32(hold), n_steps=n_steps, save_every=options.save_every, controller=controller,
         checkpoint=checkpoint_scheme(options.checkpoint),  # True and its scheme: one program
     )

@@ -104,7 +104,7 @@ class TuneSettings:
 
     def sim_options(self, sim: SimOptions) -> SimOptions:
         """Training-run options: ``[tuning]`` dt/horizon/precision; everything else
-        (max_error) from ``[sim]``."""
+        (max_error, control_rate) from ``[sim]``."""
         return dataclasses.replace(sim, dt=self.dt, horizon=self.horizon, save_every=None,
                                    precision=self.precision,
                                    checkpoint=self.remat and self.gradient == "reverse")
@@ -166,7 +166,9 @@ def _check_space(cfg, s: "TuneSettings") -> None:
     try:
         dataclasses.replace(s.sim_options(cfg.sim), precision=None).n_steps  # checks them
     except ValueError as exc:
-        raise ConfigError(str(exc).replace("sim.", "tuning.")) from None
+        # dt and horizon are tuning's own; sim.max_error, sim.control_rate keep their names
+        msg = str(exc).replace("sim.dt", "tuning.dt").replace("sim.horizon", "tuning.horizon")
+        raise ConfigError(msg) from None
 
 
 def settings_from_config(cfg, steps=None, batch=None, seed=None, tune=None,

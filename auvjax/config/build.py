@@ -118,7 +118,8 @@ def build_scenario(sec: dict):
                         initial=State(eta=eta0, **ini), path=path)
     s = sec["sim"]
     sim = SimOptions(dt=s["dt"], horizon=s["horizon"], save_every=s["save_every"],
-                     precision=s["precision"], max_error=s["max_error"])
+                     precision=s["precision"], max_error=s["max_error"],
+                     control_rate=s["control_rate"])
     try:
         check_scenario(scenario)
         _check_sim_without_x64(sim)

@@ -150,6 +150,9 @@ SCHEMA: dict[str, dict[str, tuple[Any, str, str]]] = {
         "dt": (_SIM.dt, "float", "RK4 step [s]"),
         "horizon": (_SIM.horizon, "float", "simulated time [s]"),
         "save_every": (_SIM.save_every, "int?", "save every n-th step (none: metrics only)"),
+        "control_rate": (_SIM.control_rate, "float", "sampled-data control: the controller "
+                         "runs at this rate [Hz], its outputs held between (1/rate a whole "
+                         "number of sim.dt, <= 1/sim.dt); 0 = continuous (every RK4 stage)"),
         "mode": (_PAPER.mode, "choice:" + "|".join(MODES), "the paper controller's mode "
                  "(paper, paper-current)"),
         "precision": ("float64", "choice:float32|float64", "floating-point precision"),
