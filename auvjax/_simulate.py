@@ -390,7 +390,7 @@ def simulate(scenario: Scenario, options: SimOptions = SimOptions(), plant=None,
 
     Args:
         scenario: the :class:`Scenario` (default: the paper's, Sec. 4).
-        options: :class:`SimOptions` (dt, horizon, saving, precision).
+        options: :class:`SimOptions` (dt, horizon, saving, precision, control rate).
         plant: the simulated vehicle, any :class:`auvjax.Plant`; default
             ``NominalPlant(scenario.vehicle)``: the exact model in the loop, as in the
             paper.

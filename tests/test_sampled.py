@@ -23,6 +23,7 @@ import pytest
 
 import auvjax as aj
 from auvjax.cli import main
+from tuning import settings_from_config
 
 SC = aj.paper_scenario()
 DT = 0.01
@@ -140,8 +141,6 @@ def test_bad_rate_one_line_exit_2(tmp_path):
 
 def test_tuning_names_both_keys():
     # the tuner's runs take tuning.dt with sim.control_rate: 20 Hz is 2.5 steps of 0.02 s
-    from tuning._optimize import settings_from_config
-
     cfg = aj.load_config(overrides=["sim.control_rate=20"])
     with pytest.raises(aj.ConfigError, match=r"sim\.control_rate = 20.0 Hz.*tuning\.dt"):
         settings_from_config(cfg)

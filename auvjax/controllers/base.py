@@ -4,7 +4,10 @@ A controller is a small, hashable, static description (a frozen dataclass: its c
 such as a mode are compile-time constants) together with a pure law. Its numbers are a
 separate pytree, ``params``, so that ``jax.grad``, ``jax.vmap`` and the tuner reach any
 float leaf by its path (``"gains.k2"``, :func:`auvjax.leaf_paths`). It may carry a state of its own (an integrator, an estimate), which
-the simulator integrates with the vehicle by the same RK4.
+the simulator integrates with the vehicle by the same RK4; under sampled-data control
+(``sim.control_rate``, :mod:`auvjax._hold`) the law runs at the control instants only
+and its state advances between them with the derivative held from the last one
+(forward Euler at the control period).
 
 One evaluation maps ``(t, q, state, path, params)`` -- time [s], the measured
 :class:`auvjax.State` (pose, body velocities over ground, the virtual target), the
