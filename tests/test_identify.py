@@ -4,7 +4,6 @@ Short logs (20 s at 10 Hz, 4 RK4 steps a row) with few distinct shapes: the fits
 compiled programs through the module fixtures.
 """
 
-import importlib
 import json
 
 import jax
@@ -14,7 +13,7 @@ import pytest
 import auvjax as aj
 from auvjax import ident
 from auvjax.cli import main
-fitmod = importlib.import_module("auvjax.ident.fit")  # the module (ident.fit is the function)
+from auvjax.ident import shooting
 
 jax.config.update("jax_enable_x64", True)
 
@@ -77,17 +76,45 @@ def test_missing_sway_columns_names_what_it_cannot_identify():
     assert res.vehicle.Y_v == _start(ident.DEFAULT_FREE).Y_v  # held at its start value
 
 
-def test_jax_jacobian_equals_finite_differences(logs):
-    names = ident.DEFAULT_FREE
-    seg, _ = fitmod._segments(logs, 10.0)  # the shapes of the fits above: compiled once
+def test_current_and_sensor_biases_recovered_and_a_position_bias_named():
+    # trials in a steady current on the realistic plant, logged with a heading and a
+    # surge-speed bias: the fit recovers the vehicle, the current and both biases; a
+    # bias of x is a shift of the unknown start, and is named as such
+    current = aj.Current(speed=0.15, direction=0.7)
+    plant = aj.RealisticPlant(TRUE, current=current)
+    bias = {"psi": 0.02, "u": 0.01}
+    logs = [ident.add_noise(ident.run_manoeuvre(ident.Manoeuvre(
+        kind=k, duration=20.0, n_sub=N_SUB), plant), {}, bias=bias) for k in KINDS3]
+    names = ident.DEFAULT_FREE + ("current", "bias.psi", "bias.u", "bias.x")
+    res = ident.fit(logs, free=names, start=_start(ident.DEFAULT_FREE), n_sub=N_SUB)
+    assert res.converged and set(res.held) == {"bias.x"}, res.held
+    assert "not separable from the logs' unknown initial states" in res.held["bias.x"]
+    for n in ident.DEFAULT_FREE:
+        assert abs(getattr(res.vehicle, n) / getattr(TRUE, n) - 1) < 1e-6, n
+    vx, vy = current.speed * np.cos(current.direction), current.speed * np.sin(current.direction)
+    np.testing.assert_allclose(res.current, (vx, vy), rtol=1e-6)
+    assert res.bias.keys() == bias.keys()
+    for c, b in bias.items():
+        assert abs(res.bias[c] / b - 1) < 1e-6, c
+
+
+def test_jacobian_equals_autodiff_and_finite_differences(logs):
+    # the segment-by-segment Jacobian against jax.jacfwd of the whole residual vector and
+    # against central differences, with every kind of unknown (Table 1, current, biases)
+    names = ident.DEFAULT_FREE + ("current.V_x", "current.V_y", "bias.psi", "bias.u")
+    seg, _ = shooting.segments(logs, ident.DEFAULT_SEGMENT)
     seg = jax.tree.map(jax.numpy.asarray, seg)
-    d = fitmod._Data(seg, TRUE, -np.ones(len(names)), np.ones(6) * 0.05)
-    theta = np.log(np.abs([getattr(TRUE, n) for n in names])) + 0.1
+    P = len(names)
+    d = shooting.Data(seg, TRUE, -np.ones(P), np.full(P, 0.1), np.ones(6) * 0.05)
+    theta = np.concatenate([np.log(np.abs([getattr(TRUE, n) for n in names[:9]])) + 0.1,
+                            [0.5, -0.3, 0.2, 0.1]])
     y = (theta, 0.1 * np.ones(seg.node0.shape))
-    J = np.asarray(fitmod._jacobian(y, d, names, N_SUB))
+    J = np.asarray(shooting.jacobian(y, d, names, N_SUB))
     flat, unravel = jax.flatten_util.ravel_pytree(y)
-    res = jax.jit(lambda f: fitmod._residuals(unravel(f), d, names, N_SUB)[0])
-    for j in (0, 4, 8, 9 + 3, 9 + 11):  # parameters and node states
+    res = jax.jit(lambda f: shooting.residuals(unravel(f), d, names, N_SUB)[0])
+    J_ad = np.asarray(jax.jit(jax.jacfwd(res))(flat))
+    np.testing.assert_allclose(J, J_ad, rtol=1e-10, atol=1e-10 * np.abs(J_ad).max())
+    for j in (0, 4, 8, 9, 11, 12, P + 3, P + 11):  # parameters and node states
         h = 1e-6
         e = np.zeros_like(flat)
         e[j] = h

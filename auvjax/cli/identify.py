@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import textwrap
 
-from ..ident import DEFAULT_FREE
+from ..ident import DEFAULT_FREE, DEFAULT_SEGMENT
 from ..jobs import identify_job
 from . import add_config_args, config_from_args
 from .manoeuvre import parse_pairs
@@ -34,11 +34,13 @@ def register(subparsers) -> None:
     p.add_argument("--log", dest="logs", action="append", required=True, metavar="FILE",
                    help="a log (repeatable: one manoeuvre each)")
     p.add_argument("--free", default=",".join(DEFAULT_FREE), metavar="K1,K2,...",
-                   help="the parameters to fit (default: added masses and damping; m and "
-                        "I_z known)")
+                   help="the parameters to fit: [vehicle] keys, current, current.V_x, "
+                        "current.V_y, bias.<column> (default: added masses and damping; m "
+                        "and I_z known)")
     p.add_argument("--sigma", metavar="COL=SIGMA,...",
                    help="standard deviation of the state columns (weights), e.g. u=0.02")
-    p.add_argument("--segment", type=float, default=10.0, help="shooting segment [s]")
+    p.add_argument("--segment", type=float, default=DEFAULT_SEGMENT,
+                   help=f"shooting segment [s] (default {DEFAULT_SEGMENT:g})")
     p.add_argument("--n-sub", type=int, default=10, help="RK4 steps per log row")
     p.add_argument("--max-steps", type=int, default=200, help="solver steps at most")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

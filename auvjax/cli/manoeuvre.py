@@ -40,8 +40,10 @@ def _main(args) -> int:
     if args.controller is not None:
         ctrl = controllers_from_config(cfg, args.controller)[args.controller]
     noise = parse_pairs(args.noise, "--noise")
+    bias = parse_pairs(args.bias, "--bias")
     columns = None if args.columns is None else [c.strip() for c in args.columns.split(",")]
-    return manoeuvre_job(cfg, m, args.out, noise=noise, columns=columns, controller=ctrl)
+    return manoeuvre_job(cfg, m, args.out, noise=noise, columns=columns, controller=ctrl,
+                         bias=bias)
 
 
 def register(subparsers) -> None:
@@ -68,6 +70,8 @@ def register(subparsers) -> None:
                         "controllers`); the trial's signal is added to its command")
     p.add_argument("--noise", metavar="COL=SIGMA,...",
                    help="sensor noise: standard deviation per state column, e.g. u=0.02,psi=0.0087")
+    p.add_argument("--bias", metavar="COL=BIAS,...",
+                   help="sensor bias: a constant added per state column, e.g. psi=0.02")
     p.add_argument("--columns", metavar="COL,...",
                    help="state columns to write (default all), e.g. psi,u,r")
     p.add_argument("--seed", type=int, default=d.seed, help="noise and PRBS seed")

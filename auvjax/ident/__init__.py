@@ -25,6 +25,7 @@ See ``docs/identification.md``.
 """
 
 from .fit import DEFAULT_FREE as DEFAULT_FREE
+from .fit import DEFAULT_SEGMENT as DEFAULT_SEGMENT
 from .fit import DEFAULT_SIGMA as DEFAULT_SIGMA
 from .fit import FitResult as FitResult
 from .fit import fit as fit

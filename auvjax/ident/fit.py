@@ -1,28 +1,14 @@
-"""Fit Table 1 parameters to logs by multiple shooting and Levenberg-Marquardt.
+"""Fit a vehicle to logs: Levenberg-Marquardt on the multiple-shooting residuals.
 
-Each log is cut into segments of ``segment`` seconds; each segment is integrated by the
-model (1)-(2) (:mod:`auvjax.ident.model`, forces held) from its own initial state, a
-free unknown (a shooting node), so a long or unstable log never has to be integrated
-in one piece. The residuals, each divided by its column's standard deviation
-``sigma[col]``, are
-
-* data: ``(z_pred - z_meas) / sigma`` at every measured sample of every segment (the
-  heading difference wrapped to ``(-pi, pi]``);
-* continuity: ``W (z_end,s - z_node,s+1) / sigma`` between consecutive segments of one
-  log, with ``W = CONTINUITY_WEIGHT``.
-
-The parameters are addressed by their leaf path in :class:`auvjax.VehicleParams`
-(``"X_u"`` or ``"vehicle.X_u"``, :func:`auvjax.set_leaf`), as the tuner addresses
-gains; default :data:`DEFAULT_FREE`, the added masses and the linear and quadratic
-damping, with ``m`` and ``I_z`` known. Each is fitted in log coordinates,
-``p = sign * exp(theta)`` with the sign of its start value, which keeps the masses and
-inertia positive and the added masses and damping derivatives negative (positive
-damping and added mass) as the physics requires. The least-squares solver is
-optimistix's Levenberg-Marquardt with the Jacobian from JAX (forward mode). Before the
-fit, the parameters the logs cannot determine are found (:mod:`auvjax.ident.report`),
-named, and held at their start values; after it, the Gauss-Newton covariance gives the
-standard errors. A fit that does not converge, or whose residuals are not finite, is
-flagged (``FitResult.converged``), never returned as silent NaN.
+The residuals and their Jacobian are :mod:`auvjax.ident.shooting`'s; the parameters
+(Table 1, a constant current, sensor biases) and their coordinates are
+:mod:`auvjax.ident.unknowns`'; default :data:`DEFAULT_FREE`, the added masses and the
+linear and quadratic damping, with ``m`` and ``I_z`` known. The least-squares solver is
+optimistix's Levenberg-Marquardt with the Jacobian from JAX. Before the fit, the
+parameters the logs cannot determine are found (:mod:`auvjax.ident.report`), named, and
+held at their start values; after it, the Gauss-Newton covariance gives the standard
+errors. A fit that does not converge, or whose residuals are not finite, is flagged
+(``FitResult.converged``), never returned as silent NaN.
 """
 
 from __future__ import annotations
@@ -38,22 +24,22 @@ import optimistix as optx
 from jax.flatten_util import ravel_pytree
 
 from .._errors import ConfigError
-from .._tree import get_leaf, set_leaf
-from .._vehicle import TABLE1, VehicleParams
-from . import report
-from .logs import STATE_COLUMNS, Log
-from .model import propagate, vehicle_rhs
+from .._vehicle import VehicleParams
+from . import report, shooting, unknowns
+from .logs import STATE_COLUMNS
+from .unknowns import parse_free
 
-__all__ = ["DEFAULT_FREE", "DEFAULT_SIGMA", "CONTINUITY_WEIGHT", "FitResult", "fit",
+__all__ = ["DEFAULT_FREE", "DEFAULT_SIGMA", "DEFAULT_SEGMENT", "FitResult", "fit",
            "parse_free"]
 
 DEFAULT_FREE = ("X_udot", "Y_vdot", "N_rdot", "X_u", "Y_v", "N_r", "X_uu", "Y_vv", "N_rr")
 #: Default standard deviations of the columns: x, y [m], psi [rad], u, v [m/s], r [rad/s].
 DEFAULT_SIGMA = {"x": 0.2, "y": 0.2, "psi": math.radians(0.5), "u": 0.02, "v": 0.02,
                  "r": 0.005}
-CONTINUITY_WEIGHT = 100.0
-_CHUNK = 10
-_BIG = 1e6  # what a non-finite residual counts as: the solver rejects such a step
+#: Default shooting segment [s]: short enough that each segment is nearly linear in the
+#: parameters (docs/identification.md has the measured steps against the length).
+DEFAULT_SEGMENT = 5.0
+_CHUNK = 25
 
 
 class FitResult(NamedTuple):
@@ -68,7 +54,10 @@ class FitResult(NamedTuple):
         warnings: one line each. cost: ``0.5 |r|^2`` at the end. steps: solver steps.
         converged: the solver met its tolerance and every residual is finite.
         predictions: per log, the fitted segments' states at the rows, ``(N, 6)``.
+        residual_variance: ``|r_data|^2 / (m - n)``.
         analysis: the final :class:`auvjax.ident.report.Analysis`.
+        current: the fitted current ``(V_x, V_y)`` [m/s], or ``None`` if not fitted.
+        bias: ``{column: bias}`` of the fitted sensor biases (units of the column).
     """
 
     vehicle: VehicleParams
@@ -85,148 +74,33 @@ class FitResult(NamedTuple):
     predictions: tuple
     residual_variance: float
     analysis: Any
-
-
-def parse_free(text_or_names) -> tuple:
-    """Leaf paths of :class:`auvjax.VehicleParams` (``"X_u"``, ``"vehicle.X_u"``),
-    checked; ``ConfigError`` naming a bad one."""
-    names = (text_or_names.split(",") if isinstance(text_or_names, str) else text_or_names)
-    out = []
-    for n in (s.strip() for s in names):
-        key = n[len("vehicle."):] if n.startswith("vehicle.") else n
-        if key not in TABLE1:
-            raise ConfigError(f"--free: {n!r} is not a Table 1 parameter of the vehicle "
-                              f"(one of {', '.join(TABLE1)})")
-        if key in out:
-            raise ConfigError(f"--free: {n!r} is named twice")
-        out.append(key)
-    if not out:
-        raise ConfigError("--free: name at least one parameter")
-    return tuple(out)
-
-
-class _Segments(NamedTuple):
-    t: Any       # (S, K+1) times [s]; padding repeats the last time
-    tau: Any     # (S, K, 3)
-    meas: Any    # (S, K+1, 6), 0 where missing
-    mask: Any    # (S, K+1, 6) 1 where measured
-    node0: Any   # (S, 6) start of each node
-    free: Any    # (S, 6) 1 where the node state is an unknown
-    cont: Any    # (S,) 1 if segment s continues into s + 1
-
-
-def _segments(logs, segment: float):
-    dt = float(np.median(np.concatenate([np.diff(lg.t) for lg in logs])))
-    K = max(1, int(round(segment / dt)))
-    rows, parts = [], {k: [] for k in _Segments._fields}
-    for li, lg in enumerate(logs):
-        n = len(lg.t)
-        meas_cols = np.isfinite(lg.state)
-        seen = meas_cols.any(axis=0)
-        starts = list(range(0, n - 1, K))
-        for j, a in enumerate(starts):
-            idx = np.minimum(np.arange(a, a + K + 1), n - 1)
-            valid = np.arange(a, a + K + 1) <= n - 1
-            rows.append((li, idx, valid))
-            parts["t"].append(lg.t[idx])
-            parts["tau"].append(lg.tau[idx[:-1]])
-            m = meas_cols[idx] & valid[:, None]
-            parts["mask"].append(m.astype(float))
-            parts["meas"].append(np.where(m, lg.state[idx], 0.0))
-            parts["node0"].append(_node_start(lg, a, seen))
-            pose = seen[0] or seen[1]
-            parts["free"].append(np.array([pose, pose, pose or seen[2], 1, 1, 1], float))
-            parts["cont"].append(float(j + 1 < len(starts)))
-    return _Segments(*(np.asarray(parts[k]) for k in _Segments._fields)), rows
-
-
-def _node_start(lg: Log, a: int, seen) -> np.ndarray:
-    z = np.zeros(6)
-    for i in range(6):
-        if seen[i]:
-            ok = np.isfinite(lg.state[:, i])
-            z[i] = np.interp(lg.t[a], lg.t[ok], lg.state[ok, i])
-    return z
-
-
-def _wrap(d):
-    return jnp.arctan2(jnp.sin(d), jnp.cos(d))
-
-
-def _diff(a, b):
-    d = a - b
-    return d.at[..., 2].set(_wrap(d[..., 2]))
-
-
-class _Data(NamedTuple):
-    seg: _Segments
-    base: VehicleParams  # the start: the held parameters' values
-    signs: Any           # (P,) sign of each free parameter
-    sigma: Any           # (6,) standard deviation of each state column
-
-
-def _vehicle(theta, d: _Data, names):
-    vp = d.base
-    for i, n in enumerate(names):
-        vp = set_leaf(vp, n, d.signs[i] * jnp.exp(theta[i]))
-    return vp
-
-
-def _predict(y, d: _Data, names, n_sub):
-    """The segments' states at their rows, ``(S, K+1, 6)``, and the nodes ``(S, 6)``."""
-    theta, dn = y
-    vp = _vehicle(theta, d, names)
-    seg = d.seg
-    nodes = seg.node0 + seg.free * d.sigma * dn
-    f = lambda t, z, tau: vehicle_rhs(vp, z, tau)
-    pred = jax.vmap(lambda z0, t, tau: propagate(f, z0, t, tau, n_sub))(nodes, seg.t, seg.tau)
-    return pred, nodes
-
-
-def _residuals(y, d: _Data, names, n_sub):
-    """``(all residuals, data residuals)`` (see the module docstring)."""
-    pred, nodes = _predict(y, d, names, n_sub)
-    seg = d.seg
-    data = (seg.mask * _diff(pred, seg.meas) / d.sigma).reshape(-1)
-    # continuity of the node states that are unknowns (an unmeasured pose is not)
-    cont = (CONTINUITY_WEIGHT * seg.cont[:-1, None] * seg.free[1:]
-            * _diff(pred[:-1, -1], nodes[1:]) / d.sigma).reshape(-1)
-    r = jnp.concatenate([data, cont])
-    return jnp.where(jnp.isfinite(r), r, _BIG), data
+    current: Any = None
+    bias: dict = {}
 
 
 _STATIC = ("names", "n_sub")
 
 
 @partial(jax.jit, static_argnames=_STATIC)
-def _jacobian(y, d, names, n_sub):
-    flat, unravel = ravel_pytree(y)
-    return jax.jacfwd(lambda f: _residuals(unravel(f), d, names, n_sub)[0])(flat)
-
-
-@partial(jax.jit, static_argnames=_STATIC)
 def _cost(y, d, names, n_sub):
-    return 0.5 * jnp.sum(_residuals(y, d, names, n_sub)[0] ** 2)
+    return 0.5 * jnp.sum(shooting.residuals(y, d, names, n_sub)[0] ** 2)
 
 
 def _flat_residuals(names, n_sub, unravel):
     """The residuals of the flat unknowns, ``r(flat, d)``, whose derivative is the
-    materialised forward-mode Jacobian (``jax.custom_jvp``): the solver's linearisation
-    and its transpose are then products with one matrix, which compiles far faster
-    than the transpose of the linearised simulation and gives the same numbers."""
-
-    def raw(flat, d):
-        return _residuals(unravel(flat), d, names, n_sub)[0]
+    materialised Jacobian :func:`auvjax.ident.shooting.jacobian` (``jax.custom_jvp``):
+    the solver's linearisation and its transpose are then products with one matrix,
+    which compiles far faster than the transpose of the linearised simulation."""
 
     @jax.custom_jvp
     def r(flat, d):
-        return raw(flat, d)
+        return shooting.residuals(unravel(flat), d, names, n_sub)[0]
 
     @r.defjvp
     def _jvp(primals, tangents):
         flat, d = primals
-        J = jax.jacfwd(raw)(flat, d)
-        return raw(flat, d), J @ tangents[0]
+        J = shooting.jacobian(unravel(flat), d, names, n_sub)
+        return r(flat, d), J @ tangents[0]
 
     return r
 
@@ -241,14 +115,6 @@ def _chunk(y, d, names, n_sub, tol):
     y = unravel(sol.value)
     return (y, sol.result == optx.RESULTS.successful, sol.stats["num_steps"],
             _cost(y, d, names, n_sub))
-
-
-def _check_start(start: VehicleParams, names):
-    for n in names:
-        v = float(get_leaf(start, n))
-        if not (math.isfinite(v) and v != 0.0):
-            raise ConfigError(f"vehicle.{n}: the start value must be finite and nonzero (it "
-                              f"is fitted as sign * exp(theta)), got {v!r}")
 
 
 def _check_sigma(sigma: dict) -> np.ndarray:
@@ -278,11 +144,19 @@ def _solve(y0, d, names, n_sub, max_steps, tol, progress):
     return y, done, steps
 
 
+def _check_options(logs, segment):
+    if not logs:
+        raise ConfigError("--log: give at least one log")
+    if not (math.isfinite(segment) and segment > 0):
+        raise ConfigError(f"--segment must be > 0 [s], got {segment!r}")
+
+
 def fit(logs, free=DEFAULT_FREE, start: VehicleParams = VehicleParams(), *, sigma=None,
-        segment: float = 10.0, n_sub: int = 10, max_steps: int = 200, tol: float = 1e-10,
-        progress=None) -> FitResult:
-    """Fit the parameters ``free`` (leaf paths of :class:`auvjax.VehicleParams`) to the
-    :class:`auvjax.ident.Log` s ``logs`` from ``start`` (see the module docstring).
+        segment: float = DEFAULT_SEGMENT, n_sub: int = 10, max_steps: int = 200,
+        tol: float = 1e-8, progress=None) -> FitResult:
+    """Fit the parameters ``free`` (names of :mod:`auvjax.ident.unknowns`: Table 1 leaf
+    paths, ``current``, ``bias.<column>``) to the :class:`auvjax.ident.Log` s ``logs``
+    from ``start`` (the current and biases start at 0).
 
     ``sigma``: ``{column: standard deviation}`` of the state columns (defaults
     :data:`DEFAULT_SIGMA`), the residuals' weights; ``segment``: the shooting segment
@@ -291,13 +165,10 @@ def fit(logs, free=DEFAULT_FREE, start: VehicleParams = VehicleParams(), *, sigm
     """
     names = parse_free(free)
     logs = list(logs)
-    if not logs:
-        raise ConfigError("--log: give at least one log")
-    if not (math.isfinite(segment) and segment > 0):
-        raise ConfigError(f"--segment must be > 0 [s], got {segment!r}")
-    _check_start(start, names)
+    _check_options(logs, segment)
+    unknowns.check_start(start, names)
     sig = _check_sigma(sigma or {})
-    seg, rows = _segments(logs, segment)
+    seg, rows = shooting.segments(logs, segment)
     seg = jax.tree.map(jnp.asarray, seg)
     base = jax.tree.map(lambda v: jnp.asarray(v, jnp.float64), start)
     free_nodes = np.asarray(seg.free).reshape(-1) > 0
@@ -305,15 +176,15 @@ def fit(logs, free=DEFAULT_FREE, start: VehicleParams = VehicleParams(), *, sigm
     node_unknowns = int(np.asarray(seg.free)[first].sum())  # once continuity holds
 
     def setup(names):
-        d = _Data(seg, base, jnp.asarray([math.copysign(1.0, float(get_leaf(start, n)))
-                                          for n in names]), jnp.asarray(sig))
-        theta0 = jnp.log(jnp.abs(jnp.asarray([float(get_leaf(start, n)) for n in names])))
+        theta0, signs = unknowns.start_theta(start, names)
+        d = shooting.Data(seg, base, signs, jnp.asarray(unknowns.scales(names, sig)),
+                          jnp.asarray(sig))
         return d, (theta0, jnp.zeros_like(seg.node0))
 
     def analysis_at(y, d, names):
-        J = np.asarray(_jacobian(y, d, names, n_sub))
+        J = np.asarray(shooting.jacobian(y, d, names, n_sub))
         keep = np.concatenate([np.ones(len(names), bool), free_nodes])
-        return report.analyse(J[:, keep], names)
+        return report.analyse(J[:, keep], names, unit=unknowns.unit_text(names, sig))
 
     d, y0 = setup(names)
     held = report.to_hold(analysis_at(y0, d, names))
@@ -323,33 +194,35 @@ def fit(logs, free=DEFAULT_FREE, start: VehicleParams = VehicleParams(), *, sigm
                           "these logs: " + "; ".join(held.values()))
     d, y0 = setup(names_fit)
     y, ok, steps = _solve(y0, d, names_fit, n_sub, max_steps, tol, progress)
-    r, data = _residuals(y, d, names_fit, n_sub)
-    finite = bool(jnp.all(jnp.isfinite(data))) and bool(jnp.all(jnp.abs(r) < _BIG))
-    an = analysis_at(y, d, names_fit)
-    vp = _vehicle(y[0], d, names_fit)
-    est = np.array([float(get_leaf(vp, n)) for n in names_fit])
+    return _result(y, ok, steps, d, names_fit, n_sub, held, analysis_at(y, d, names_fit),
+                   seg, rows, logs, node_unknowns, start)
+
+
+def _result(y, ok, steps, d, names, n_sub, held, an, seg, rows, logs, node_unknowns,
+            start) -> FitResult:
+    r, data = shooting.residuals(y, d, names, n_sub)
+    finite = bool(jnp.all(jnp.isfinite(data))) and bool(jnp.all(jnp.abs(r) < shooting.BIG))
+    vp, current, bias = unknowns.apply(y[0], names, d.signs, d.unit, d.base)
+    est = np.array([float(v) for v in unknowns.values(names, vp, current, bias)])
     measured = np.asarray(data)[np.asarray(seg.mask).reshape(-1) > 0]
-    st = report.statistics(an, est, measured, len(names_fit) + node_unknowns)
+    st = report.statistics(an, unknowns.se_factors(names, est, np.asarray(d.unit)), measured,
+                           len(names) + node_unknowns)
     warn = list(held.values())
     warn += [report.explain_group(g) for g in an.inseparable]
-    warn += [f"{n}: standard error at the stated noise above {report.REL_SE_MAX:.0%}"
-             for n in an.weak]
+    warn += [f"{n}: standard error at the stated noise above "
+             + an.unit.get(n, f"{report.REL_SE_MAX:.0%} of its value") for n in an.weak]
     if not (ok and finite):
         warn.append(f"the fit did not converge in {steps} steps"
                     + ("" if finite else " (the model diverged on some segment)")
                     + ": the estimates are not a least-squares solution")
-    pred = _predict(y, d, names_fit, n_sub)[0]
+    pred = shooting.predict(y, d, names, n_sub)
+    fitted_bias = {n[len("bias."):]: float(e) for n, e in zip(names, est)
+                   if n in unknowns.BIASES}
     return FitResult(
-        vehicle=jax.tree.map(float, vp), names=names_fit, estimates=est, se=st["se"],
+        vehicle=jax.tree.map(float, vp), names=names, estimates=est, se=st["se"],
         correlation=st["correlation"], condition=an.condition, held=held,
         warnings=tuple(warn), cost=float(0.5 * jnp.sum(r ** 2)), steps=steps,
-        converged=bool(ok and finite), predictions=_unsegment(pred, rows, logs),
-        residual_variance=st["residual_variance"], analysis=an)
-
-
-def _unsegment(pred, rows, logs):
-    out = [np.full((len(lg.t), 6), np.nan) for lg in logs]
-    pred = np.asarray(pred)
-    for s, (li, idx, valid) in enumerate(rows):
-        out[li][idx[valid]] = pred[s][valid]
-    return tuple(out)
+        converged=bool(ok and finite), predictions=shooting.unsegment(pred, rows, logs),
+        residual_variance=st["residual_variance"], analysis=an,
+        current=None if current is None else tuple(float(c) for c in current),
+        bias=fitted_bias)

@@ -23,8 +23,8 @@ log's convention), and the plant is integrated by :func:`auvjax.ident.model.prop
 RK4 (``n_sub`` steps per row). Under a controller (:func:`run_manoeuvre` with
 ``controller``), the forces are the controller's command at each row plus the trial's
 excitation (the signal above, without the surge mean), the controller's own state
-advanced by Euler over the row: a closed-loop trial. Sensor noise is added after the
-run (:func:`add_noise`, per column, seeded).
+advanced by Euler over the row: a closed-loop trial. Sensor noise and biases are added
+after the run (:func:`add_noise`, per column, seeded).
 """
 
 from __future__ import annotations
@@ -183,20 +183,23 @@ def run_manoeuvre(m: Manoeuvre, plant, controller=None, scenario=None, params=No
     return make_log(cols, name=m.kind)
 
 
-def add_noise(log: Log, sigma: dict, seed: int = 0) -> Log:
+def add_noise(log: Log, sigma: dict, seed: int = 0, bias=None) -> Log:
     """``log`` with independent Gaussian noise of standard deviation ``sigma[col]`` added
-    to each named state column (units of the column), drawn from ``seed``."""
-    for c, s in sigma.items():
-        if c not in STATE_COLUMNS:
-            raise ConfigError(f"--noise: {c!r} is not a state column ({', '.join(STATE_COLUMNS)})")
-        if not (math.isfinite(s) and s >= 0):
-            raise ConfigError(f"--noise {c}: the standard deviation must be >= 0, got {s!r}")
+    to each named state column (units of the column), drawn from ``seed``, and the
+    constant sensor bias ``bias[col]`` (``measured = true + bias + noise``)."""
+    bias = bias or {}
+    for opt, vals, ok in (("--noise", sigma, lambda s: s >= 0), ("--bias", bias, lambda s: True)):
+        for c, s in vals.items():
+            if c not in STATE_COLUMNS:
+                raise ConfigError(f"{opt}: {c!r} is not a state column ({', '.join(STATE_COLUMNS)})")
+            if not (math.isfinite(s) and ok(s)):
+                raise ConfigError(f"{opt} {c}: must be finite"
+                                  + (" and >= 0" if opt == "--noise" else "") + f", got {s!r}")
     rng = np.random.default_rng(seed)
     state = log.state.copy()
     for i, c in enumerate(STATE_COLUMNS):
         e = rng.standard_normal(len(log.t))  # drawn for every column: one seed, one stream
-        if c in sigma:
-            state[:, i] = state[:, i] + sigma[c] * e
+        state[:, i] = state[:, i] + sigma.get(c, 0.0) * e + bias.get(c, 0.0)
     return log._replace(state=state)
 
 

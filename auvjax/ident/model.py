@@ -9,18 +9,26 @@ the parameters to the solver's tolerance, not merely to the integrator's error.
 
 The fitted vector field is the model (1)-(2) with the parameters of
 :class:`auvjax.VehicleParams` (Table 1): state ``(x, y, psi, u, v, r)`` in [m, m, rad,
-m/s, m/s, rad/s], force ``(tau_u, tau_v, tau_r)`` in [N, N, N m].
+m/s, m/s, rad/s], force ``(tau_u, tau_v, tau_r)`` in [N, N, N m]. With a fitted current
+it is :class:`auvjax.RealisticPlant`'s right-hand side under a steady current of
+inertial components ``(V_x, V_y)`` [m/s] (ideal actuators otherwise), the same equations
+that run the trials, not a copy.
 """
 
 from __future__ import annotations
 
+from typing import Any, NamedTuple
+
 import jax
 import jax.numpy as jnp
 
+from .._numerics import sincos
 from .._simulate import rk4_step
+from .._state import State
 from .._vehicle import VehicleParams, body_accelerations, kinematics
+from ..plants.realistic import RealisticPlant
 
-__all__ = ["vehicle_rhs", "propagate"]
+__all__ = ["vehicle_rhs", "current_rhs", "SteadyCurrent", "propagate"]
 
 
 def vehicle_rhs(vp: VehicleParams, z, tau):
@@ -29,6 +37,28 @@ def vehicle_rhs(vp: VehicleParams, z, tau):
     xd, yd, pd = kinematics(psi, u, v, r)
     ud, vd, rd = body_accelerations(vp, u, v, r, tau[..., 0], tau[..., 1], tau[..., 2])
     return jnp.stack([xd, yd, pd, ud, vd, rd], axis=-1)
+
+
+class SteadyCurrent(NamedTuple):
+    """A constant current of inertial components ``(V_x, V_y)`` [m/s], in the interface
+    of :class:`auvjax.Current` that :class:`auvjax.RealisticPlant` uses."""
+
+    V_x: Any
+    V_y: Any
+
+    def body(self, x, y, psi, t):
+        """Body-frame components ``(u_c, v_c) = R(psi)^T V`` [m/s]."""
+        s, c = sincos(psi)
+        return self.V_x * c + self.V_y * s, -self.V_x * s + self.V_y * c
+
+
+def current_rhs(vp: VehicleParams, current, t, z, tau):
+    """``dz/dt`` under the steady current ``current = (V_x, V_y)`` [m/s] (one state)."""
+    plant = RealisticPlant(vp, current=SteadyCurrent(current[0], current[1]))
+    zero = jnp.zeros_like(z[0])
+    q = State(z[0], z[1], z[2], z[3], z[4], z[5], zero, zero)
+    body, _, _ = plant.rhs(t, q, plant.init(q), (tau[0], tau[1], tau[2]))
+    return jnp.stack(body)
 
 
 def hold_step(f, t0, t1, z, tau, n_sub: int):

@@ -17,11 +17,16 @@ information at the stated noise) with the parameters in log coordinates
   cannot see at all: the parameters with weight in its singular vector are named as
   not separable (in (2) only ``m - X_udot``, ``m - Y_vdot`` and ``I_z - N_rdot`` act, so
   a mass and its added mass always form one);
-* a parameter whose column of ``J_p'`` vanishes acts on no measured sample (a surge-only
+* a parameter whose column of ``J`` vanishes acts on no measured sample (a surge-only
   trial and the sway and yaw parameters); it is named as not identifiable;
+* a parameter whose column of ``J`` does not vanish but whose projected column does is
+  confounded with the unknown states at the nodes (a constant bias of ``x`` is a shift
+  of the start); it is named as such;
 * a parameter whose standard error at the stated noise, ``sqrt((J_p'^T J_p')^+_ii)``,
-  exceeds ``REL_SE_MAX`` of its value is named as not identifiable from these logs
-  (a log without the sway columns, say, hardly sees the sway parameters).
+  exceeds ``REL_SE_MAX`` of its value (for the current and the biases, fitted in
+  linear coordinates, of the coordinate's unit: :mod:`auvjax.ident.unknowns`) is named
+  as not identifiable from these logs (a log without the sway columns, say, hardly
+  sees the sway parameters).
 """
 
 from __future__ import annotations
@@ -53,6 +58,8 @@ class Analysis(NamedTuple):
         separable. weak: names whose design standard error exceeds ``REL_SE_MAX``.
         cov_log: ``(J_p'^T J_p')^+`` (log coordinates, unit residual variance).
         unseen: names (also in ``weak``) that act on no measured sample at all.
+        confounded: names (also in ``weak``) confounded with the node states.
+        unit: ``{name: words}`` for the unit of the linear coordinates.
     """
 
     names: tuple
@@ -63,6 +70,8 @@ class Analysis(NamedTuple):
     weak: tuple
     cov_log: np.ndarray
     unseen: tuple = ()
+    confounded: tuple = ()
+    unit: dict = {}
 
 
 def _project_out(Jp, Jn):
@@ -73,15 +82,20 @@ def _project_out(Jp, Jn):
     return Jp - U @ (U.T @ Jp)
 
 
-def analyse(J, names) -> Analysis:
+def analyse(J, names, unit=None) -> Analysis:
     """:class:`Analysis` of the weighted Jacobian ``J`` whose first ``len(names)``
-    columns are the parameters (log coordinates) and the rest the free node states."""
+    columns are the parameters (log or linear coordinates) and the rest the free node
+    states; ``unit``: ``{name: words}`` of the linear coordinates (for messages)."""
     J = np.asarray(J, dtype=float)
     P = len(names)
     Jp = _project_out(J[:, :P], J[:, P:])
+    raw = np.linalg.norm(J[:, :P], axis=0)
     norms = np.linalg.norm(Jp, axis=0)
-    seen = norms > NULL_TOL * max(norms.max(initial=0.0), 1e-300)
-    unseen = tuple(n for n, k in zip(names, seen) if not k)
+    acts = raw > NULL_TOL * max(raw.max(initial=0.0), 1e-300)
+    apart = norms > NULL_TOL * np.maximum(raw, 1e-300)
+    seen = acts & apart & (norms > NULL_TOL * max(norms.max(initial=0.0), 1e-300))
+    unseen = tuple(n for n, k in zip(names, acts) if not k)
+    confounded = tuple(n for n, a, k in zip(names, acts, apart) if a and not k)
     Jq, q_names = Jp[:, seen], [n for n, k in zip(names, seen) if k]
     _, s, Vt = np.linalg.svd(Jq, full_matrices=False)
     smax = s[0] if s.size and s[0] > 0 else 1.0
@@ -95,10 +109,13 @@ def analyse(J, names) -> Analysis:
     cov[np.ix_(seen, seen)] = (Vt.T * inv) @ Vt
     rel = np.where(seen, np.sqrt(np.clip(np.diag(cov), 0.0, None)), np.inf)
     in_null = {n for g in groups for n in g}
-    weak = unseen + tuple(n for n, r, k in zip(names, rel, seen)
-                          if k and n not in in_null and r > REL_SE_MAX)
+    not_seen = set(unseen) | set(confounded)
+    weak = unseen + confounded + tuple(
+        n for n, r, k in zip(names, rel, seen)
+        if k and n not in in_null and n not in not_seen and r > REL_SE_MAX)
     cond = float(smax / s[-1]) if s.size and s[-1] > 0 else float("inf")
-    return Analysis(tuple(names), rel, s, cond, tuple(groups), weak, cov, unseen)
+    return Analysis(tuple(names), rel, s, cond, tuple(groups), weak, cov, unseen, confounded,
+                    dict(unit or {}))
 
 
 def explain_group(group) -> str:
@@ -125,16 +142,21 @@ def to_hold(analysis: Analysis) -> dict:
     for n in analysis.unseen:
         held.setdefault(n, f"{n} is not identifiable from these logs (it acts on no measured "
                            "sample); held at its start value")
+    for n in analysis.confounded:
+        held.setdefault(n, f"{n} is not separable from the logs' unknown initial states (a "
+                           "constant offset of a position is a shift of the start); held at "
+                           "its start value")
     for n in analysis.weak:
+        limit = analysis.unit.get(n, f"{REL_SE_MAX:.0%} of its value")
         held.setdefault(n, f"{n} is not identifiable from these logs (standard error at the "
-                           f"stated noise above {REL_SE_MAX:.0%} of its value); held at its "
-                           "start value")
+                           f"stated noise above {limit}); held at its start value")
     return held
 
 
-def statistics(analysis: Analysis, values, r_data, n_free: int) -> dict:
+def statistics(analysis: Analysis, factors, r_data, n_free: int) -> dict:
     """Estimates' standard errors and correlations with the residual variance
-    ``s^2 = |r_data|^2 / (m - n_free)``."""
+    ``s^2 = |r_data|^2 / (m - n_free)``; ``factors``: per parameter, what a standard
+    error in the fit's coordinates is multiplied by (:func:`auvjax.ident.unknowns.se_factors`)."""
     r = np.asarray(r_data)
     dof = max(r.size - n_free, 1)
     s2 = float(r @ r) / dof
@@ -145,4 +167,4 @@ def statistics(analysis: Analysis, values, r_data, n_free: int) -> dict:
     corr = np.where(np.outer(sd, sd) > 0, corr, 0.0)
     np.fill_diagonal(corr, 1.0)
     return {"residual_variance": s2, "dof": dof,
-            "se": np.abs(np.asarray(values)) * sd, "correlation": corr}
+            "se": np.asarray(factors) * sd, "correlation": corr}

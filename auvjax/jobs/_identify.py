@@ -16,7 +16,8 @@ configured controller on the scenario's path) and writes one log file
     the estimates, their standard errors (Gauss-Newton covariance with the residual
     variance), the correlation matrix, the condition number, the held parameters and
     the warnings (the parameters that cannot be separated or identified), the cost,
-    the solver's steps and whether it converged.
+    the solver's steps and whether it converged; a fitted current (components, and the
+    ``[plant]`` keys ``current_speed``, ``current_direction``) and sensor biases.
 ``figures/``
     the fitted run over each log's columns, the residuals, the correlation matrix.
 
@@ -28,6 +29,7 @@ not converge (outputs still written, flagged).
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
 import sys
@@ -43,7 +45,7 @@ from .._vehicle import VehicleParams
 from ..config import plant_from_config
 from ..config.schema import toml_value
 from ..ident import fit as fit_logs
-from ..ident import read_log, write_log
+from ..ident import DEFAULT_SEGMENT, read_log, write_log
 from ..ident.manoeuvres import add_noise, run_manoeuvre, select_columns
 from ..plants.nominal import NominalPlant
 from ..plots.identify import write_identify_figures
@@ -52,7 +54,7 @@ __all__ = ["manoeuvre_job", "identify_job", "vehicle_toml"]
 
 
 def manoeuvre_job(cfg, manoeuvre, out, noise=None, columns=None, controller=None,
-                  echo=print) -> int:
+                  bias=None, echo=print) -> int:
     """Run ``manoeuvre`` on the plant of the :class:`auvjax.Config` ``cfg`` and write the
     log to ``out`` (``.csv`` or ``.npz``); ``controller``: a configured controller."""
     suffix = Path(out).suffix.lower()
@@ -63,8 +65,8 @@ def manoeuvre_job(cfg, manoeuvre, out, noise=None, columns=None, controller=None
     ctrl = None if controller is None else controller
     log = run_manoeuvre(manoeuvre, plant, ctrl and ctrl.controller, cfg.scenario,
                         ctrl and ctrl.params)
-    if noise:
-        log = add_noise(log, noise, manoeuvre.seed)
+    if noise or bias:
+        log = add_noise(log, noise or {}, manoeuvre.seed, bias=bias)
     if columns:
         log = select_columns(log, columns)
     _atomic(lambda tmp: write_log(log, tmp), path)
@@ -101,10 +103,19 @@ def _report(res) -> dict:
         "condition_number": res.condition, "held": res.held, "warnings": list(res.warnings),
         "derived": {k: float(getattr(res.vehicle, k)) for k in ("m_u", "m_v", "m_r")},
         "vehicle": {k: float(v) for k, v in res.vehicle._asdict().items()},
+        "current": None if res.current is None else _current(res.current),
+        "bias": res.bias,
     }
 
 
-def identify_job(cfg, log_paths, free, outdir, sigma=None, segment=10.0, n_sub=10,
+def _current(c) -> dict:
+    """The fitted current, also as the ``[plant]`` keys of a steady current."""
+    vx, vy = c
+    return {"V_x": vx, "V_y": vy, "current_speed": math.hypot(vx, vy),
+            "current_direction": math.atan2(vy, vx)}
+
+
+def identify_job(cfg, log_paths, free, outdir, sigma=None, segment=DEFAULT_SEGMENT, n_sub=10,
                  max_steps=200, progress=True, figures=True, echo=print) -> int:
     """Fit the vehicle of ``cfg`` (the start) to the logs and write ``outdir``."""
     logs = [read_log(p) for p in log_paths]  # every log checked before any work
