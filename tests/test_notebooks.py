@@ -30,7 +30,7 @@ pytestmark = pytest.mark.notebooks
 def test_notebooks_exist_and_match_their_sources():
     names = [p.stem for p in NOTEBOOKS]
     assert names == ["01_paper_reproduction", "02_monte_carlo", "03_gain_tuning",
-                     "04_realistic_plant"]
+                     "04_realistic_plant", "05_identify_tune"]
     sys.path.insert(0, str(NB_DIR))
     try:
         import _build
