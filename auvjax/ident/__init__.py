@@ -14,9 +14,15 @@ The protocol, one concept per module:
     the standard trials (speed steps, turning circle, zig-zag 10/10 and 20/20, PRBS),
     open loop or under a controller, on any :class:`auvjax.Plant`, with sensor noise:
     :func:`run_manoeuvre`, :func:`add_noise`.
+:mod:`auvjax.ident.unknowns`
+    what can be fitted (Table 1 parameters by leaf path, a constant current, sensor
+    biases) and in which coordinates.
+:mod:`auvjax.ident.shooting`
+    multiple shooting: the segments, the residuals and their Jacobian from JAX.
+:mod:`auvjax.ident.lm`
+    Levenberg-Marquardt on the materialised Jacobian.
 :mod:`auvjax.ident.fit`
-    multiple shooting and Levenberg-Marquardt (optimistix, Jacobians from JAX) over
-    parameters addressed by leaf path: :func:`fit`, :class:`FitResult`.
+    the fit itself: :func:`fit`, :class:`FitResult`.
 :mod:`auvjax.ident.report`
     standard errors, correlations, the condition number and the parameters the logs
     cannot identify or separate.

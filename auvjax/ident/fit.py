@@ -4,7 +4,8 @@ The residuals and their Jacobian are :mod:`auvjax.ident.shooting`'s; the paramet
 (Table 1, a constant current, sensor biases) and their coordinates are
 :mod:`auvjax.ident.unknowns`'; default :data:`DEFAULT_FREE`, the added masses and the
 linear and quadratic damping, with ``m`` and ``I_z`` known. The least-squares solver is
-optimistix's Levenberg-Marquardt with the Jacobian from JAX. Before the fit, the
+Levenberg-Marquardt (:mod:`auvjax.ident.lm`, which says why not optimistix's)
+with the Jacobian from JAX. Before the fit, the
 parameters the logs cannot determine are found (:mod:`auvjax.ident.report`), named, and
 held at their start values; after it, the Gauss-Newton covariance gives the standard
 errors. A fit that does not converge, or whose residuals are not finite, is flagged
@@ -20,12 +21,11 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optimistix as optx
 from jax.flatten_util import ravel_pytree
 
 from .._errors import ConfigError
 from .._vehicle import VehicleParams
-from . import report, shooting, unknowns
+from . import lm, report, shooting, unknowns
 from .logs import STATE_COLUMNS
 from .unknowns import parse_free
 
@@ -82,39 +82,36 @@ _STATIC = ("names", "n_sub")
 
 
 @partial(jax.jit, static_argnames=_STATIC)
-def _cost(y, d, names, n_sub):
-    return 0.5 * jnp.sum(shooting.residuals(y, d, names, n_sub)[0] ** 2)
+def _final(y, d, names, n_sub):
+    """``(residuals, data residuals, predicted states)`` at ``y``."""
+    r, data = shooting.residuals(y, d, names, n_sub)
+    return r, data, shooting.predict(y, d, names, n_sub)
 
 
-def _flat_residuals(names, n_sub, unravel):
-    """The residuals of the flat unknowns, ``r(flat, d)``, whose derivative is the
-    materialised Jacobian :func:`auvjax.ident.shooting.jacobian` (``jax.custom_jvp``):
-    the solver's linearisation and its transpose are then products with one matrix,
-    which compiles far faster than the transpose of the linearised simulation."""
+def _problem(y, d, names, n_sub):
+    """``(x0, residuals(x), jacobian(x), unravel)`` of the flat unknowns."""
+    x0, unravel = ravel_pytree(y)
 
-    @jax.custom_jvp
-    def r(flat, d):
-        return shooting.residuals(unravel(flat), d, names, n_sub)[0]
+    def fun(x):
+        return shooting.residuals(unravel(x), d, names, n_sub)[0]
 
-    @r.defjvp
-    def _jvp(primals, tangents):
-        flat, d = primals
-        J = shooting.jacobian(unravel(flat), d, names, n_sub)
-        return r(flat, d), J @ tangents[0]
+    def jac(x):
+        return shooting.jacobian(unravel(x), d, names, n_sub)
 
-    return r
+    return x0, fun, jac, unravel
+
+
+@partial(jax.jit, static_argnames=_STATIC)
+def _init(y, d, names, n_sub):
+    x0, fun, jac, _ = _problem(y, d, names, n_sub)
+    return lm.init(fun, jac, x0)
 
 
 @partial(jax.jit, static_argnames=_STATIC + ("tol",))
-def _chunk(y, d, names, n_sub, tol):
-    """``_CHUNK`` steps of optimistix's Levenberg-Marquardt from ``y``."""
-    flat, unravel = ravel_pytree(y)
-    fn = _flat_residuals(names, n_sub, unravel)
-    solver = optx.LevenbergMarquardt(rtol=tol, atol=tol)
-    sol = optx.least_squares(fn, solver, flat, args=d, max_steps=_CHUNK, throw=False)
-    y = unravel(sol.value)
-    return (y, sol.result == optx.RESULTS.successful, sol.stats["num_steps"],
-            _cost(y, d, names, n_sub))
+def _chunk(state, y, d, names, n_sub, tol):
+    """``_CHUNK`` more Levenberg-Marquardt steps (:mod:`auvjax.ident.lm`)."""
+    _, fun, jac, _ = _problem(y, d, names, n_sub)
+    return lm.run(fun, jac, state, _CHUNK, tol)
 
 
 def _check_sigma(sigma: dict) -> np.ndarray:
@@ -129,19 +126,13 @@ def _check_sigma(sigma: dict) -> np.ndarray:
 
 def _solve(y0, d, names, n_sub, max_steps, tol, progress):
     """Levenberg-Marquardt in chunks of ``_CHUNK`` steps (for the progress report):
-    ``(y, converged, steps)``. Converged: optimistix's termination, or a chunk that no
-    longer lowers the cost (relative change below ``tol``: a restarted solver at its
-    minimum has only rejected steps left)."""
-    y, steps, done = y0, 0, False
-    cost = float(_cost(y0, d, names, n_sub))
-    while steps < max_steps and not done:
-        y, ok, k, c = _chunk(y, d, names, n_sub, tol)
-        c = float(c)
-        done = bool(ok) or (math.isfinite(c) and cost - c <= tol * max(cost, 1e-300))
-        steps, cost = steps + int(k), c
+    ``(y, converged, steps)``."""
+    state = _init(y0, d, names, n_sub)
+    while int(state.steps) < max_steps and int(state.status) == 0:
+        state = _chunk(state, y0, d, names, n_sub, tol)
         if progress is not None:
-            progress(steps, cost)
-    return y, done, steps
+            progress(int(state.steps), float(state.F))
+    return ravel_pytree(y0)[1](state.x), int(state.status) == 1, int(state.steps)
 
 
 def _check_options(logs, segment):
@@ -200,7 +191,7 @@ def fit(logs, free=DEFAULT_FREE, start: VehicleParams = VehicleParams(), *, sigm
 
 def _result(y, ok, steps, d, names, n_sub, held, an, seg, rows, logs, node_unknowns,
             start) -> FitResult:
-    r, data = shooting.residuals(y, d, names, n_sub)
+    r, data, pred = _final(y, d, names, n_sub)
     finite = bool(jnp.all(jnp.isfinite(data))) and bool(jnp.all(jnp.abs(r) < shooting.BIG))
     vp, current, bias = unknowns.apply(y[0], names, d.signs, d.unit, d.base)
     est = np.array([float(v) for v in unknowns.values(names, vp, current, bias)])
@@ -215,7 +206,6 @@ def _result(y, ok, steps, d, names, n_sub, held, an, seg, rows, logs, node_unkno
         warn.append(f"the fit did not converge in {steps} steps"
                     + ("" if finite else " (the model diverged on some segment)")
                     + ": the estimates are not a least-squares solution")
-    pred = shooting.predict(y, d, names, n_sub)
     fitted_bias = {n[len("bias."):]: float(e) for n, e in zip(names, est)
                    if n in unknowns.BIASES}
     return FitResult(

@@ -33,6 +33,8 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
 from .._checks import MASSES
@@ -74,9 +76,20 @@ class Analysis(NamedTuple):
     unit: dict = {}
 
 
+@jax.jit
+def _qr_project(Jp, Jn):
+    Q, R = jnp.linalg.qr(Jn)
+    return Jp - Q @ (Q.T @ Jp), jnp.abs(jnp.diag(R))
+
+
 def _project_out(Jp, Jn):
+    """``(I - U U^T) Jp`` with ``U`` an orthonormal basis of the range of ``Jn``: by QR
+    (in XLA) when ``Jn`` has full column rank, the usual case, else by SVD."""
     if Jn.shape[1] == 0:
         return Jp
+    proj, d = (np.asarray(a) for a in _qr_project(Jp, Jn))
+    if d.size and d.min() > 1e-10 * d.max():
+        return proj
     U, s, _ = np.linalg.svd(Jn, full_matrices=False)
     U = U[:, s > s[0] * 1e-12] if s.size and s[0] > 0 else U[:, :0]
     return Jp - U @ (U.T @ Jp)
