@@ -26,8 +26,10 @@ Methods:
     the same point with step 0.3 in the scaled coordinates, until it stalls or its
     budget of evaluations is spent.
 
-Timings are warm (compiles excluded, reported apart), medians of ``--repeats`` runs, in
-one process; "residual evaluations" counts every call of the residual, those of the
+Timings are warm (compiles excluded, reported apart), medians of ``--repeats`` runs (a
+method that takes over a minute runs once), in one process; ours is the whole
+:func:`auvjax.ident.fit` (its identifiability analysis and standard errors, which the
+others do not compute, included), with the solver's part beside it; "residual evaluations" counts every call of the residual, those of the
 finite differences included; a Jacobian of ours is ``P + 6`` forward-mode directions.
 
 Usage: ``PYTHONPATH=. python benchmarks/bench_identify.py [--repeats 3]
@@ -113,12 +115,14 @@ class Problem:
 
 
 def run_ours(lgs, segment):
+    trace = []
     t0 = time.perf_counter()
-    res = ident.fit(lgs, start=START, sigma=SIGMA, n_sub=N_SUB, segment=segment)
+    res = ident.fit(lgs, start=START, sigma=SIGMA, n_sub=N_SUB, segment=segment,
+                    progress=lambda k, c: trace.append((time.perf_counter() - t0, c)))
     wall = time.perf_counter() - t0
     err = max(abs(getattr(res.vehicle, n) / getattr(TRUE, n) - 1) for n in NAMES)
-    return {"wall_s": wall, "cost": res.cost, "steps": res.steps, "converged": res.converged,
-            "param_error": float(err)}
+    return {"wall_s": wall, "solve_s": trace[-1][0], "cost": res.cost, "steps": res.steps,
+            "converged": res.converged, "param_error": float(err)}
 
 
 def run_scipy(p: Problem, method):
@@ -170,7 +174,9 @@ def problem(lgs, segment, repeats, cma_evals):
            "compile_and_setup_s": time.perf_counter() - t0 - sum(r["wall_s"] for r in ours)}
     print(f"segment {segment}: ours {med(ours):.2f} s, cost {ours[0]['cost']:.6f}", flush=True)
     for m in ("lm", "trf-sparse"):
-        runs = [run_scipy(p, m) for _ in range(repeats)]
+        runs = [run_scipy(p, m)]
+        if runs[0]["wall_s"] < 60:  # a slow one once: its spread is not the question
+            runs += [run_scipy(p, m) for _ in range(repeats - 1)]
         out[f"scipy_{m}"] = runs
         print(f"  scipy {m}: {med(runs):.2f} s, cost {runs[0]['cost']:.6f}, "
               f"{runs[0]['residual_evaluations']} evaluations", flush=True)
@@ -182,25 +188,32 @@ def problem(lgs, segment, repeats, cma_evals):
 
 
 def table(res) -> str:
-    lines = ["| loss (unknowns) | method | wall [s] | final cost | residual evaluations | "
-             "max parameter error | ours faster by |",
+    """The README's table: the time each method takes to its final cost (ours: from the
+    call, its identifiability analysis at the start included, to the end of the solve;
+    the whole call beside it), and how much longer than ours each takes (CMA-ES: to the
+    best finite-difference cost, or a bound if it never gets there)."""
+    lines = ["| loss (unknowns) | method | to its final cost [s] | final cost | residual "
+             "evaluations | max parameter error | time / ours |",
              "|---|---|---|---|---|---|---|"]
     for pr in res["problems"]:
-        name = f"{'multiple' if pr['segment_s'] < DURATION else 'single'} shooting ({pr['unknowns']})"
-        ours = med(pr["ours"])
-        o = pr["ours"][0]
-        lines.append(f"| {name} | exact Jacobian (ours) | {ours:.2f} | {o['cost']:.4f} | "
-                     f"{o['steps']} steps x (1 + {len(NAMES) + 6} directions) | "
-                     f"{o['param_error']:.3f} | 1 |")
-        for key, label in (("scipy_lm", "scipy lm, FD"), ("scipy_trf-sparse", "scipy trf, sparse FD")):
+        kind = "multiple" if pr["segment_s"] < DURATION else "single"
+        ours, o = med(pr["ours"], "solve_s"), pr["ours"][0]
+        lines.append(f"| {kind} shooting ({pr['unknowns']}) | exact Jacobian, ours (whole "
+                     f"fit {med(pr['ours']):.2f} s) | {ours:.2f} | {o['cost']:.4f} | {o['steps']} "
+                     f"steps x (1 + {len(NAMES) + 6} directions) | {o['param_error']:.3f} | 1 |")
+        for key, label in (("scipy_lm", "SciPy lm, FD"), ("scipy_trf-sparse", "SciPy trf, sparse FD")):
             r = pr[key]
             lines.append(f"| | {label} | {med(r):.2f} | {r[0]['cost']:.4f} | "
                          f"{r[0]['residual_evaluations']} | {r[0]['param_error']:.3f} | "
-                         f"{med(r) / ours:.1f}x |")
+                         f"{med(r) / ours:.1f} |")
         c = pr["cma"]
-        lines.append(f"| | CMA-ES | {c['wall_s']:.1f} | {c['cost']:.4f} | "
-                     f"{c['residual_evaluations']} | {c['param_error']:.3f} | "
-                     f">= {c['wall_s'] / ours:.0f}x |")
+        lines.append(f"| | CMA-ES ({c['residual_evaluations']} evaluations"
+                     + (")" if c["reached"] is None else
+                        f"; the best FD cost after {c['reached']['wall_s']:.1f} s)")
+                     + f" | {c['wall_s']:.1f} | {c['cost']:.4f} | {c['residual_evaluations']} | "
+                     f"{c['param_error']:.3f} | "
+                     + (f">= {c['wall_s'] / ours:.0f}" if c["reached"] is None
+                        else f"{c['reached']['wall_s'] / ours:.0f}") + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -209,7 +222,12 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--cma-evals", type=int, default=200_000)
     ap.add_argument("--out", type=Path, default=OUT)
+    ap.add_argument("--table-only", action="store_true",
+                    help="rewrite table.md from the stored bench.json")
     a = ap.parse_args(argv)
+    if a.table_only:
+        (a.out / "table.md").write_text(table(json.loads((a.out / "bench.json").read_text())))
+        return
     lgs = logs()
     res = {"machine": machine(), "sigma": SIGMA, "kinds": KINDS, "duration_s": DURATION,
            "n_sub": N_SUB, "names": NAMES, "repeats": a.repeats, "cma_evals": a.cma_evals,
