@@ -32,9 +32,14 @@ method that takes over a minute runs once), in one process; ours is the whole
 others do not compute, included), with the solver's part beside it; "residual evaluations" counts every call of the residual, those of the
 finite differences included; a Jacobian of ours is ``P + 6`` forward-mode directions.
 
+``--solvers``: only the solver, :mod:`auvjax.ident.lm` against optimistix's
+Levenberg-Marquardt (QR, and normal equations) on the same materialised Jacobian
+(optimistix installed by hand: it is not a dependency); writes ``solvers.json``
+(quoted in docs/identification.md).
+
 Usage: ``PYTHONPATH=. python benchmarks/bench_identify.py [--repeats 3]
-[--cma-evals 200000]``. Writes ``benchmarks/results/identify/bench.json`` and
-``table.md`` (quoted in benchmarks/README.md). Public API only.
+[--cma-evals 200000] [--solvers]``. Writes ``benchmarks/results/identify/bench.json``
+and ``table.md`` (quoted in benchmarks/README.md). Public API only.
 """
 
 from __future__ import annotations
@@ -56,8 +61,14 @@ from scipy.sparse import csr_matrix
 
 import auvjax as aj
 from auvjax import ident
-from auvjax.ident import shooting, unknowns
+from auvjax.ident import lm, shooting, unknowns
 from machine import machine
+
+try:  # only for --solvers: optimistix is not a dependency
+    import lineax as lx
+    import optimistix as optx
+except ImportError:
+    lx = optx = None
 
 jax.config.update("jax_enable_x64", True)
 
@@ -160,6 +171,56 @@ def run_cma(p: Problem, evals, target, seed=0):
             "stop": {k: str(v) for k, v in es.stop().items()}}
 
 
+def solvers(lgs, repeats):
+    """The Levenberg-Marquardt of :mod:`auvjax.ident.lm` against optimistix's (QR and
+    normal equations) on the default loss, the same materialised Jacobian for each."""
+    if optx is None:
+        raise SystemExit("--solvers needs optimistix (pip install optimistix)")
+    p = Problem(lgs, ident.DEFAULT_SEGMENT)
+    x0 = jnp.asarray(p.x0)
+
+    def raw(x, d):
+        return shooting.residuals(p.unravel(x), d, NAMES, N_SUB)[0]
+
+    @jax.custom_jvp
+    def r(x, d):
+        return raw(x, d)
+
+    @r.defjvp
+    def _jvp(primals, tangents):
+        x, d = primals
+        return r(x, d), shooting.jacobian(p.unravel(x), d, NAMES, N_SUB) @ tangents[0]
+
+    def ours(x):
+        fun = lambda z: raw(z, p.d)  # noqa: E731
+        jac = lambda z: shooting.jacobian(p.unravel(z), p.d, NAMES, N_SUB)  # noqa: E731
+        st = lm.run(fun, jac, lm.init(fun, jac, x), 200, 1e-8)
+        return st.x, st.steps
+
+    def optimistix(linear_solver):
+        def go(x):
+            sol = optx.least_squares(r, optx.LevenbergMarquardt(
+                rtol=1e-8, atol=1e-8, linear_solver=linear_solver), x, args=p.d,
+                max_steps=200, throw=False)
+            return sol.value, sol.stats["num_steps"]
+        return go
+
+    out = {}
+    for name, f in (("auvjax.ident.lm", ours), ("optimistix LM, QR", optimistix(lx.QR())),
+                    ("optimistix LM, Normal(Cholesky)", optimistix(lx.Normal(lx.Cholesky())))):
+        f = jax.jit(f)
+        x, k = f(x0)  # compile
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            jax.block_until_ready(f(x0))
+            times.append(time.perf_counter() - t0)
+        out[name] = {"wall_s": statistics.median(times), "steps": int(k),
+                     "cost": p.cost(np.asarray(x))}
+        print(name, out[name], flush=True)
+    return out
+
+
 def med(runs, key="wall_s"):
     return statistics.median(r[key] for r in runs)
 
@@ -222,6 +283,8 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--cma-evals", type=int, default=200_000)
     ap.add_argument("--out", type=Path, default=OUT)
+    ap.add_argument("--solvers", action="store_true",
+                    help="only the solvers' comparison (needs optimistix): solvers.json")
     ap.add_argument("--table-only", action="store_true",
                     help="rewrite table.md from the stored bench.json")
     a = ap.parse_args(argv)
@@ -229,6 +292,11 @@ def main(argv=None):
         (a.out / "table.md").write_text(table(json.loads((a.out / "bench.json").read_text())))
         return
     lgs = logs()
+    if a.solvers:
+        res = {"machine": machine(), "repeats": a.repeats, "solvers": solvers(lgs, a.repeats)}
+        a.out.mkdir(parents=True, exist_ok=True)
+        (a.out / "solvers.json").write_text(json.dumps(res, indent=1) + "\n")
+        return
     res = {"machine": machine(), "sigma": SIGMA, "kinds": KINDS, "duration_s": DURATION,
            "n_sub": N_SUB, "names": NAMES, "repeats": a.repeats, "cma_evals": a.cma_evals,
            "problems": [problem(lgs, s, a.repeats, a.cma_evals)

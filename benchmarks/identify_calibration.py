@@ -19,8 +19,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
-import platform
 import time
 from pathlib import Path
 
@@ -29,6 +27,7 @@ import numpy as np
 
 import auvjax as aj
 from auvjax import ident
+from machine import machine
 
 jax.config.update("jax_enable_x64", True)
 
@@ -36,14 +35,6 @@ OUT = Path(__file__).resolve().parent / "results" / "identify_calibration.json"
 SIGMA = {"x": 0.2, "y": 0.2, "psi": math.radians(0.5), "u": 0.02, "v": 0.02, "r": 0.005}
 KINDS = ("turning-circle", "zigzag-10", "speed-steps")
 N_SUB = 4
-
-
-def _cpu() -> str:
-    try:
-        with open("/proc/cpuinfo") as fh:
-            return next(l.split(":", 1)[1].strip() for l in fh if l.startswith("model name"))
-    except (OSError, StopIteration):
-        return platform.processor() or platform.machine()
 
 
 def main(argv=None):
@@ -72,13 +63,10 @@ def main(argv=None):
     by = {n: float(np.mean([r["covered"] for r in rows if r["name"] == n])) for n in names}
     out = {"coverage": float(np.mean([r["covered"] for r in rows])), "by_parameter": by,
            "pairs": len(rows), "seeds": a.seeds, "duration_s": a.duration,
-           "sigma": SIGMA, "n_sub": N_SUB, "kinds": KINDS,
+           "sigma": SIGMA, "n_sub": N_SUB, "kinds": KINDS, "segment_s": ident.DEFAULT_SEGMENT,
            "all_converged": all(r["converged"] for r in rows),
            "wall_s": time.perf_counter() - t0,
-           "machine": {"cpu": _cpu(),
-                       "cores": os.cpu_count(), "load_average": list(os.getloadavg()),
-                       "jax": jax.__version__,
-                       "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())},
+           "machine": machine(),
            "rows": rows}
     a.out.write_text(json.dumps(out, indent=1))
     print(json.dumps({k: v for k, v in out.items() if k != "rows"}, indent=1))

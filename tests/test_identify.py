@@ -96,6 +96,9 @@ def test_current_and_sensor_biases_recovered_and_a_position_bias_named():
     assert res.bias.keys() == bias.keys()
     for c, b in bias.items():
         assert abs(res.bias[c] / b - 1) < 1e-6, c
+    # the same logs without the current and the biases in the model: flagged, not hidden
+    res = ident.fit(logs, start=_start(ident.DEFAULT_FREE), n_sub=N_SUB)
+    assert any("times the stated noise" in w for w in res.warnings), res.warnings
 
 
 def test_jacobian_equals_autodiff_and_finite_differences(logs):
@@ -207,3 +210,18 @@ def test_cli_manoeuvre_then_identify(tmp_path, capsys):
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
     cfg = aj.load_config(files=[out / "vehicle.toml"])  # loadable by simulate/tune
     assert abs(cfg.scenario.vehicle.Y_vv / TRUE.Y_vv - 1) < 1e-6
+
+
+def test_cli_manoeuvre_under_a_controller(tmp_path):
+    # a closed-loop trial: the controller's command plus the zig-zag's excitation, from
+    # the scenario's start; the log is in the one format and differs from the open loop
+    closed, open_ = tmp_path / "closed.csv", tmp_path / "open.csv"
+    common = ["--kind", "zigzag-10", "--duration", "10", "--n-sub", "2"]
+    assert main(["manoeuvre", *common, "--controller", "ilos-pid", "--out", str(closed)]) == 0
+    assert main(["manoeuvre", *common, "--out", str(open_)]) == 0
+    lc, lo = ident.read_log(closed), ident.read_log(open_)
+    start = aj.load_config().scenario.initial
+    np.testing.assert_allclose(lc.state[0], [start.x, start.y, start.psi, start.u, start.v,
+                                             start.r])
+    assert np.ptp(lc.tau[:, 0]) > 0 and np.ptp(lo.tau[:, 0]) == 0  # the controller's speed loop
+    assert np.all(np.isfinite(lc.state)) and not np.allclose(lc.tau[:, 2], lo.tau[:, 2])

@@ -40,6 +40,8 @@ DEFAULT_SIGMA = {"x": 0.2, "y": 0.2, "psi": math.radians(0.5), "u": 0.02, "v": 0
 #: parameters (docs/identification.md has the measured steps against the length).
 DEFAULT_SEGMENT = 5.0
 _CHUNK = 25
+#: Residual variance (in units of the stated noise) above which the fit warns.
+NOISE_RATIO_MAX = 4.0
 
 
 class FitResult(NamedTuple):
@@ -202,6 +204,10 @@ def _result(y, ok, steps, d, names, n_sub, held, an, seg, rows, logs, node_unkno
     warn += [report.explain_group(g) for g in an.inseparable]
     warn += [f"{n}: standard error at the stated noise above "
              + an.unit.get(n, f"{report.REL_SE_MAX:.0%} of its value") for n in an.weak]
+    if st["residual_variance"] > NOISE_RATIO_MAX:
+        warn.append(f"the residuals are {math.sqrt(st['residual_variance']):.3g} times the stated "
+                    "noise (--sigma): the sigmas are too small, the model misses something "
+                    "(a current, a bias, a force), or the fit is in a local minimum")
     if not (ok and finite):
         warn.append(f"the fit did not converge in {steps} steps"
                     + ("" if finite else " (the model diverged on some segment)")
