@@ -33,8 +33,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
-import platform
 import time
 from pathlib import Path
 
@@ -48,6 +46,7 @@ import auvjax as aj  # noqa: E402
 import tuning  # noqa: E402
 from auvjax import ident  # noqa: E402
 from auvjax.batch import fetch_batch  # noqa: E402
+from machine import machine  # noqa: E402
 
 OUT = Path(__file__).resolve().parent / "results" / "identify_tune.json"
 SIGMA = {"x": 0.2, "y": 0.2, "psi": math.radians(0.5), "u": 0.02, "v": 0.02, "r": 0.005}
@@ -65,14 +64,6 @@ STARTS = ["montecarlo.offset_max=15.0", "montecarlo.heading_min=-1.0",
 TEST_KEY = 20260
 #: A fit counts as at the noise floor when 2 cost / samples is below this (~1 expected).
 FLOOR = 1.5
-
-
-def _cpu() -> str:
-    try:
-        with open("/proc/cpuinfo") as fh:
-            return next(l.split(":", 1)[1].strip() for l in fh if l.startswith("model name"))
-    except (OSError, StopIteration):
-        return platform.processor() or platform.machine()
 
 
 def hidden_errors(rng) -> dict:
@@ -228,9 +219,7 @@ def main(argv=None):
         "b_tracks_better_count": int(sum(r["b_tracks_better"] for r in plants)),
         "plants_fitted_to_the_noise_floor": [r["plant"] for r in fitted_ok],
         "wall_s": time.perf_counter() - t_start,
-        "machine": {"cpu": _cpu(), "cores": os.cpu_count(),
-                    "load_average": list(os.getloadavg()), "jax": jax.__version__,
-                    "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())},
+        "machine": machine(),
     }
     a.out.write_text(json.dumps(out, indent=1))
     print(json.dumps({"aggregate": agg, "b_beats_a_count": out["b_beats_a_count"],
