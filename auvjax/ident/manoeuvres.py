@@ -30,6 +30,7 @@ after the run (:func:`add_noise`, per column, seeded).
 from __future__ import annotations
 
 import math
+from functools import partial
 from typing import NamedTuple
 
 import jax
@@ -116,15 +117,14 @@ def _open_loop(m: Manoeuvre, n: int) -> np.ndarray:
 
 
 def _trial(f, q0, ps0, cs0, table, dt, n_sub, angle, ctrl):
-    """The scan over rows: decide the force at each row, hold it over the row."""
+    """The scan over rows: decide the force at each row, hold it over the row
+    (zig-zag: the torque reversed at +-``angle`` of heading; ``inf`` for the others)."""
 
     def row(carry, k):
         q, ps, cs, sign = carry
         t = k * dt
-        base = table[k]
-        if angle is not None:  # zig-zag: switch at +-angle of heading
-            sign = jnp.where(q.psi >= angle, -1.0, jnp.where(q.psi <= -angle, 1.0, sign))
-            base = base.at[2].multiply(sign)
+        sign = jnp.where(q.psi >= angle, -1.0, jnp.where(q.psi <= -angle, 1.0, sign))
+        base = table[k].at[2].multiply(sign)
         if ctrl is None:
             tau, cs_next = base, cs
         else:
@@ -135,6 +135,25 @@ def _trial(f, q0, ps0, cs0, table, dt, n_sub, angle, ctrl):
         return (q1, ps1, cs_next, sign), (q, tau)
 
     return jax.lax.scan(row, (q0, ps0, cs0, jnp.ones_like(dt)), jnp.arange(table.shape[0]))[1]
+
+
+def _plant_field(plant):
+    """The trial's vector field ``f(t, (q, plant_state), tau)`` on ``plant``."""
+
+    def f(t, z, tau):
+        q, ps = z
+        body, ps_dot, _ = plant.rhs(t, q, ps, (tau[0], tau[1], tau[2]))
+        zero = jnp.zeros_like(q.x)
+        return State(*body, zero, zero), ps_dot
+
+    return f
+
+
+@partial(jax.jit, static_argnames=("n_sub",))
+def _open_loop_trial(plant, q0, table, dt, angle, n_sub):
+    """An open-loop trial, one compiled program for every kind on plants of one type
+    (the plant, the forces and the zig-zag angle are arguments, not constants)."""
+    return _trial(_plant_field(plant), q0, plant.init(q0), (), table, dt, n_sub, angle, None)
 
 
 def run_manoeuvre(m: Manoeuvre, plant, controller=None, scenario=None, params=None) -> Log:
@@ -152,16 +171,11 @@ def run_manoeuvre(m: Manoeuvre, plant, controller=None, scenario=None, params=No
     else:
         q0 = State(*(0.0,) * 3, m.u0, *(0.0,) * 4)
     q0 = jax.tree.map(lambda a: jnp.asarray(a, jnp.float64), q0)
-    angle = {"zigzag-10": math.radians(10.0), "zigzag-20": math.radians(20.0)}.get(m.kind)
-
-    def f(t, z, tau):
-        q, ps = z
-        body, ps_dot, _ = plant.rhs(t, q, ps, (tau[0], tau[1], tau[2]))
-        zero = jnp.zeros_like(q.x)
-        return State(*body, zero, zero), ps_dot
-
+    angle = jnp.float64({"zigzag-10": math.radians(10.0),
+                         "zigzag-20": math.radians(20.0)}.get(m.kind, math.inf))
+    dt = jnp.float64(m.dt)
     if controller is None:
-        ctrl, cs0 = None, ()
+        qs, tau = _open_loop_trial(plant, q0, jnp.asarray(table), dt, angle, m.n_sub)
     else:
         params = controller.default_params(scenario) if params is None else params
         cs0 = controller.init(q0, params)
@@ -170,9 +184,9 @@ def run_manoeuvre(m: Manoeuvre, plant, controller=None, scenario=None, params=No
             return controller(t, q, cs, scenario.path, params,
                               lateral_lost=plant.lateral_lost(t))
 
-    run = jax.jit(lambda table: _trial(f, q0, plant.init(q0), cs0, table,
-                                       jnp.float64(m.dt), m.n_sub, angle, ctrl))
-    qs, tau = run(jnp.asarray(table))
+        run = jax.jit(lambda table: _trial(_plant_field(plant), q0, plant.init(q0), cs0, table,
+                                           dt, m.n_sub, angle, ctrl))
+        qs, tau = run(jnp.asarray(table))
     state = np.stack([np.asarray(getattr(qs, c)) for c in STATE_COLUMNS], axis=1)
     if not np.all(np.isfinite(state)):
         raise ConfigError(f"manoeuvre {m.kind!r}: the run diverged (non-finite state); "
