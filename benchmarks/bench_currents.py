@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import time
 from pathlib import Path
 
@@ -36,6 +35,7 @@ aj.set_cpu_devices(os.cpu_count() or 1)  # one XLA device per core, before JAX s
 
 import jax  # noqa: E402
 import numpy as np  # noqa: E402
+from machine import machine  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 
@@ -43,18 +43,6 @@ CONTROLLERS = ("paper", "paper-current", "ilos-pid", "alos-pid")
 SCENARIOS = ("paper", "current", "current-steady", "current-strong", "thruster-limited")
 MC_SCENARIOS = ("current", "current-strong")
 OUT = Path(__file__).resolve().parent / "results" / "currents"
-
-
-def machine() -> dict:
-    cpu = platform.processor()
-    try:
-        with open("/proc/cpuinfo") as fh:
-            cpu = next(l.split(":", 1)[1].strip() for l in fh if l.startswith("model name"))
-    except (OSError, StopIteration):
-        pass
-    return {"cpu": cpu, "cores": os.cpu_count(), "load_average": list(os.getloadavg()),
-            "jax": jax.__version__, "auvjax": aj.__version__ if hasattr(aj, "__version__") else None,
-            "devices": [str(d) for d in jax.devices()], "python": platform.python_version()}
 
 
 def load(name):

@@ -34,7 +34,6 @@ import argparse
 import json
 import math
 import os
-import platform
 import time
 from pathlib import Path
 
@@ -48,6 +47,7 @@ import matplotlib  # noqa: E402
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from machine import machine  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 
@@ -66,18 +66,6 @@ PATHS = {  # name: the [path] and [initial] overrides on the `current` scenario
 STEADY = ["plant.current_time_amplitude=0.0", "plant.current_space_amplitude=0.0"]
 START = dict(offset="range", offset_min=-5.0, offset_max=5.0, heading_ref="path",
              heading_min=-0.5, heading_max=0.5, u0_min=0.5, u0_max=1.0)
-
-
-def machine() -> dict:
-    cpu = platform.processor()
-    try:
-        with open("/proc/cpuinfo") as fh:
-            cpu = next(l.split(":", 1)[1].strip() for l in fh if l.startswith("model name"))
-    except (OSError, StopIteration):
-        pass
-    return {"cpu": cpu, "cores": os.cpu_count(), "load_average": list(os.getloadavg()),
-            "jax": jax.__version__, "python": platform.python_version(),
-            "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
 
 
 def grid(runs: int, psi_F0: float):

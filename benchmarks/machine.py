@@ -1,4 +1,5 @@
-"""The machine record stored with a benchmark's result (CPU model, cores, load, JAX, date)."""
+"""The machine record stored with a benchmark's result (CPU model, cores, load, JAX, Python,
+the JAX devices, date)."""
 
 from __future__ import annotations
 
@@ -20,6 +21,8 @@ def _cpu() -> str:
 
 
 def machine() -> dict:
-    """``{cpu, cores, load_average, jax, date}`` of this machine, now."""
+    """``{cpu, cores, load_average, jax, python, devices, date}`` of this machine, now."""
     return {"cpu": _cpu(), "cores": os.cpu_count(), "load_average": list(os.getloadavg()),
-            "jax": jax.__version__, "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
+            "jax": jax.__version__, "python": platform.python_version(),
+            "devices": [str(d) for d in jax.devices()],
+            "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
