@@ -188,11 +188,11 @@ def fit(logs, free=DEFAULT_FREE, start: VehicleParams = VehicleParams(), *, sigm
     d, y0 = setup(names_fit)
     y, ok, steps = _solve(y0, d, names_fit, n_sub, max_steps, tol, progress)
     return _result(y, ok, steps, d, names_fit, n_sub, held, analysis_at(y, d, names_fit),
-                   seg, rows, logs, node_unknowns, start)
+                   seg, rows, logs, node_unknowns)
 
 
-def _result(y, ok, steps, d, names, n_sub, held, an, seg, rows, logs, node_unknowns,
-            start) -> FitResult:
+def _result(y, ok, steps, d, names, n_sub, held, an, seg, rows, logs,
+            node_unknowns) -> FitResult:
     r, data, pred = _final(y, d, names, n_sub)
     finite = bool(jnp.all(jnp.isfinite(data))) and bool(jnp.all(jnp.abs(r) < shooting.BIG))
     vp, current, bias = unknowns.apply(y[0], names, d.signs, d.unit, d.base)

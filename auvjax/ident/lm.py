@@ -9,7 +9,7 @@ update), else ``mu *= nu, nu *= 2``. The damping is the identity because the unk
 are already in comparable units (log parameters, node offsets in standard
 deviations: :mod:`auvjax.ident.unknowns`, :mod:`auvjax.ident.shooting`); Marquardt's
 ``diag(J^T J)`` took a nearly unseen unknown to unbounded steps, and with a smaller
-``MU0`` the fit of a current from rest fell into a local minimum (measured, issue 26).
+``MU0`` the fit of a current from rest fell into a local minimum (docs/identification.md).
 
 Converged: a step shorter than ``tol (|x| + tol)``, or an accepted step that lowers the
 cost by less than ``tol F``. Failed: ``mu`` above ``MU_MAX`` (no step lowers the cost).
@@ -32,8 +32,7 @@ import jax.numpy as jnp
 __all__ = ["LMState", "init", "run", "MU0", "MU_MAX"]
 
 MU_MAX = 1e20
-#: Initial damping, relative to ``max diag(J^T J)`` (the benchmark's fit: 14 steps
-#: against 19 from ``1e-3``).
+#: Initial damping, relative to ``max diag(J^T J)``.
 MU0 = 1e-6
 
 
