@@ -103,10 +103,12 @@ def _problem(y, d, names, n_sub):
     return x0, fun, jac, unravel
 
 
-@partial(jax.jit, static_argnames=_STATIC)
 def _init(y, d, names, n_sub):
-    x0, fun, jac, _ = _problem(y, d, names, n_sub)
-    return lm.init(fun, jac, x0)
+    """The solver's start, from the compiled programs the fit needs anyway (the final
+    residuals and the analysis' Jacobian): no program of its own to compile."""
+    x0, unravel = ravel_pytree(y)
+    return lm.init(lambda x: _final(unravel(x), d, names, n_sub)[0],
+                   lambda x: shooting.jacobian(unravel(x), d, names, n_sub), x0)
 
 
 @partial(jax.jit, static_argnames=_STATIC + ("tol",))
