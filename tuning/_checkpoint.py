@@ -1,5 +1,5 @@
 """The tuner's checkpoint file: a pytree of arrays, the PRNG key and JSON metadata in one
-``.npz``, replaced atomically (temp file, fsync, ``os.replace``), so that a run killed
+``.npz``, replaced atomically (:func:`auvjax.outputs.save_npz`), so that a run killed
 at any instant leaves either the previous checkpoint or the new one."""
 
 from __future__ import annotations
@@ -10,6 +10,8 @@ import os
 import jax
 import jax.numpy as jnp
 import numpy as np
+
+from auvjax.outputs import save_npz
 
 __all__ = ["save_state", "load_state"]
 
@@ -24,12 +26,7 @@ def save_state(path, tree, key, meta, extra=None):
     for k, v in (extra or {}).items():
         arrays[f"extra_{k}"] = np.asarray(v)
     os.makedirs(os.path.dirname(path), exist_ok=True)
-    tmp = path + ".tmp"
-    with open(tmp, "wb") as fh:
-        np.savez(fh, **arrays)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    save_npz(path, arrays)
 
 
 def load_state(path, template, extra=()):

@@ -19,14 +19,18 @@ Outputs in ``--out DIR``:
     ``loss.png`` (loss curves), ``trajectories.png`` and ``efforts.png`` (paper vs
     tuned gains on the scenario of the config).
 ``checkpoint/state.npz``
-    the resumable state (``--resume``).
+    the resumable state (``--resume``; a larger ``--steps`` extends a finished tune).
+``config.toml``
+    the resolved configuration (the ``--steps``, ``--batch``, ``--seed``, ``--tune``,
+    ``--method`` flags folded into ``[tuning]``): ``auvjax tune --config
+    DIR/config.toml`` redoes the tune.
 """
 
 from __future__ import annotations
 
 import csv
 import dataclasses
-import json
+import io
 import math
 import os
 import time
@@ -36,7 +40,8 @@ import numpy as np
 
 from auvjax import path_point, plant_from_config, simulate, to_toml
 from auvjax.batch import is_writer
-from auvjax.config import controller_spec
+from auvjax.config import controller_spec, resolved_sections
+from auvjax.outputs import save_figure, write_json, write_text
 
 from ._cost import CostModel
 from ._optimize import settings_from_config, tune
@@ -130,7 +135,7 @@ def _figures(cfg, result, figdir):
 
     os.makedirs(figdir, exist_ok=True)
     fig = loss_figure(result)
-    fig.savefig(os.path.join(figdir, "loss.png"), dpi=120)
+    save_figure(fig, os.path.join(figdir, "loss.png"), dpi=120)
 
     opts = dataclasses.replace(cfg.sim, save_every=10)
     sc0 = cfg.scenario
@@ -152,7 +157,7 @@ def _figures(cfg, result, figdir):
     ax.legend()
     ax.set_title("paper vs tuned gains")
     fig.tight_layout()
-    fig.savefig(os.path.join(figdir, "trajectories.png"), dpi=120)
+    save_figure(fig, os.path.join(figdir, "trajectories.png"), dpi=120)
     plt.close(fig)
 
     fig, axes = plt.subplots(4, 1, figsize=(6.4, 7.5), sharex=True)
@@ -170,7 +175,7 @@ def _figures(cfg, result, figdir):
     axes[-1].set_xlabel("t [s]")
     fig.suptitle("cross-track error and control efforts")
     fig.tight_layout()
-    fig.savefig(os.path.join(figdir, "efforts.png"), dpi=120)
+    save_figure(fig, os.path.join(figdir, "efforts.png"), dpi=120)
     plt.close(fig)
     schedule_figures(p0, p1, result.space, figdir)  # k_i(u), f(u) vs the sine
 
@@ -191,28 +196,26 @@ def write_outputs(out_dir, cfg, result, converge_tol=0.1, figures=True) -> dict:
                        controller_spec(cfg["controller"]["type"]).keys, result.params)
     if "controller" in secs:  # another controller's keys load back only with its type
         secs["controller"] = {"type": cfg["controller"]["type"], **secs["controller"]}
-    with open(os.path.join(out_dir, "gains.toml"), "w") as fh:
-        fh.write("# tuned by `auvjax tune` (best held-out step "
-                 f"{result.best_step} of {result.step})\n" + to_toml(secs))
-    with open(os.path.join(out_dir, "gains.json"), "w") as fh:
-        json.dump({"values": result.best_values, "sections": secs, "theta": to_python(result.best_theta),
-                   "tuned": list(result.space.names), "best_step": result.best_step,
-                   "final_values": result.values}, fh, indent=2)
+    write_text(os.path.join(out_dir, "gains.toml"), "# tuned by `auvjax tune` (best held-out "
+               f"step {result.best_step} of {result.step})\n" + to_toml(secs))
+    write_json(os.path.join(out_dir, "gains.json"),
+               {"values": result.best_values, "sections": secs,
+                "theta": to_python(result.best_theta), "tuned": list(result.space.names),
+                "best_step": result.best_step, "final_values": result.values})
     cols = ["step", "loss", "tracking", "effort", "diverged", "bad_grad", "grad_norm",
             "heldout", "heldout_diverged", "wall"]
-    with open(os.path.join(out_dir, "history.csv"), "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(cols)
-        for r in result.history:
-            w.writerow(["" if isinstance(r[c], float) and math.isnan(r[c]) else r[c]
-                        for c in cols])
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(cols)
+    for r in result.history:
+        w.writerow(["" if isinstance(r[c], float) and math.isnan(r[c]) else r[c] for c in cols])
+    write_text(os.path.join(out_dir, "history.csv"), buf.getvalue())
     report.update(settings=result.settings.as_dict(), best_step=result.best_step,
                   steps=result.step, wall_s=result.history[-1]["wall"] if result.history
                   else 0.0, values={"paper": to_python(result.space.values(
                       result.space.to_theta(result.params), result.params)),
                       "tuned": result.best_values})
-    with open(os.path.join(out_dir, "report.json"), "w") as fh:
-        json.dump(_json_safe(report), fh, indent=2)
+    write_json(os.path.join(out_dir, "report.json"), _json_safe(report))
     if figures:
         _figures(cfg, result, os.path.join(out_dir, "figures"))
     return report
@@ -236,6 +239,10 @@ def run_command(cfg, args) -> int:
         return 0
     tol = cfg.sections.get("montecarlo", {}).get("converge_tol", 0.1)
     rep = write_outputs(args.out, cfg, result, converge_tol=tol, figures=not args.no_figures)
+    if is_writer():  # the resolved configuration: --config DIR/config.toml redoes the tune
+        flags = {k: getattr(args, k, None) for k in ("steps", "batch", "seed", "tune", "method")}
+        write_text(os.path.join(args.out, "config.toml"), to_toml(resolved_sections(
+            cfg, {f"tuning.{k}": v for k, v in flags.items() if v is not None})))
     h = rep["heldout_train_horizon"]
     print(f"held-out cost: paper {h['paper']['J']:.6g} -> tuned {h['tuned']['J']:.6g} "
           f"({h['improvement_pct']['J']:+.1f}%), CVaR_{h['tuned']['cvar_alpha']:g} "

@@ -11,6 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 from auvjax.controllers.paper import (blend_factor, paper_params_in, scheduled_gains,
                                       shape_knots, transition_factor)
+from auvjax.outputs import save_figure
 
 __all__ = ["schedule_figure", "transition_figure", "schedule_figures"]
 
@@ -79,10 +80,10 @@ def schedule_figures(p0, p1, space, figdir) -> list:
     out = []
     if space.scheduled:
         out.append(os.path.join(figdir, "schedule.png"))
-        schedule_figure(p0, p1, space).savefig(out[-1], dpi=120)
+        save_figure(schedule_figure(p0, p1, space), out[-1], dpi=120)
     pre = space.prefix
     if pre is not None and any(e.path in (f"{pre}transition.u1", f"{pre}transition.u2",
                                           f"{pre}transition.shape") for e in space.entries):
         out.append(os.path.join(figdir, "transition.png"))
-        transition_figure(p0, p1).savefig(out[-1], dpi=120)
+        save_figure(transition_figure(p0, p1), out[-1], dpi=120)
     return out

@@ -256,16 +256,27 @@ def _fingerprint(s: TuneSettings, cfg, controller=None) -> dict:
     return fp
 
 
+def _without_steps(fp: dict) -> dict:
+    return {**fp, "settings": {k: v for k, v in fp["settings"].items() if k != "steps"}}
+
+
 def _checkpoint_path(out_dir, resume: bool, fp: dict):
     """The checkpoint file of ``out_dir`` (None: no checkpoints); a resume without a
     checkpoint or with other settings, or a new run over a checkpoint, is refused
-    before any work."""
+    before any work. ``tuning.steps`` may grow on a resume (a finished tune is
+    extended; Adam's cosine schedule then spans the new total), not fall below the
+    checkpoint's step."""
     ckpt = os.path.join(out_dir, CHECKPOINT) if out_dir else None
     if resume:
         if not ckpt or not os.path.exists(ckpt):
             raise ValueError(f"--resume: no checkpoint at {ckpt!r}")
         with np.load(ckpt, allow_pickle=False) as z:
-            diff = first_difference(json.loads(str(z["meta"]))["fingerprint"], fp)
+            meta = json.loads(str(z["meta"]))
+        diff = first_difference(_without_steps(meta["fingerprint"]), _without_steps(fp))
+        if fp["settings"]["steps"] < meta["step"]:
+            raise ValueError(f"--steps {fp['settings']['steps']}: the checkpoint in "
+                             f"{out_dir!r} is at step {meta['step']} already; give --steps "
+                             f">= {meta['step']} to extend it")
         if diff:
             raise ValueError(
                 f"--resume: the checkpoint in {out_dir!r} was written with {diff[0]} = "

@@ -1,8 +1,8 @@
 """Completed chunks of a batch on disk, so that a killed batch can be resumed.
 
 :func:`auvjax.run_batch` (``store=``) saves each chunk's per-run results as
-``DIR/chunk-000012.npz`` as soon as the chunk is fetched, atomically (a temp file,
-flushed, then ``os.replace``), and on a resumed batch runs only the chunks not there.
+``DIR/chunk-000012.npz`` as soon as the chunk is fetched, atomically
+(:mod:`auvjax.outputs`), and on a resumed batch runs only the chunks not there.
 ``DIR/manifest.json`` records what the chunks are results of (the caller's fingerprint:
 configuration, seed, n, precision, ..., plus the chunk size), and a resume with any
 other value is refused, naming the first difference. The same inputs through the same
@@ -12,7 +12,6 @@ compiled chunk give the same bits, so a resumed batch equals an uninterrupted on
 from __future__ import annotations
 
 import json
-import os
 import shutil
 from pathlib import Path
 
@@ -20,6 +19,7 @@ import jax
 import numpy as np
 
 from .._errors import ConfigError
+from ..outputs import save_npz, write_text
 
 __all__ = ["ChunkStore", "first_difference"]
 
@@ -38,15 +38,6 @@ def first_difference(a, b, prefix=""):
                 return d
         return None
     return None if a == b else (prefix.rstrip("."), a, b)
-
-
-def _atomic_write(path: Path, write) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as fh:
-        write(fh)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
 
 
 class ChunkStore:
@@ -129,8 +120,8 @@ class ChunkStore:
         self.dir.mkdir(parents=True, exist_ok=True)
         for i in self.completed():  # leftovers of a finished batch
             self._file(i).unlink()
-        text = json.dumps({"fingerprint": fp}, indent=1).encode()
-        _atomic_write(manifest, lambda fh: fh.write(text))
+        text = json.dumps({"fingerprint": fp}, indent=1)
+        write_text(manifest, text)
         return set()
 
     def save(self, i: int, result) -> None:
@@ -138,7 +129,7 @@ class ChunkStore:
         if not self.write:
             return
         arrays = {f"leaf_{k}": np.asarray(a) for k, a in enumerate(jax.tree.leaves(result))}
-        _atomic_write(self._file(i), lambda fh: np.savez(fh, **arrays))
+        save_npz(self._file(i), arrays)
 
     def load(self, i: int, treedef):
         """Chunk ``i``'s results as the pytree ``treedef``."""

@@ -58,8 +58,9 @@ class BatchResult(NamedTuple):
         status: ``(n,)`` int codes into :data:`MC_STATUS`.
         final: the last valid :class:`auvjax.State` of each run.
         info: ``dict`` with ``n_steps, dt, horizon, precision, plant, devices,
-            device_kind, chunk, n_chunks, compile_s, run_s, converge_tol, max_error, mode,
-            controller``.
+            device_kind, chunk, n_chunks, compile_s, run_s, runs_here`` (the runs this call
+            computed in ``run_s``: fewer than ``n`` on a resumed batch), ``converge_tol,
+            max_error, mode, controller``.
     """
 
     metrics: dict
@@ -266,6 +267,7 @@ def _assemble(outs: dict, plan: _Plan, converge_tol, timing: dict, plant) -> Bat
                 precision=str(plan.dtype), plant=_plant_kind(plant), devices=len(plan.devices),
                 device_kind=str(plan.devices[0].platform), chunk=plan.chunk,
                 n_chunks=plan.n_chunks, compile_s=timing["compile_s"], run_s=timing["run_s"],
+                runs_here=timing["runs_here"],
                 converge_tol=float(converge_tol), max_error=opts.max_error,
                 mode=getattr(plan.controller, "mode", None), controller=repr(plan.controller))
     return BatchResult(metrics, status, cat.final, info)
@@ -338,7 +340,8 @@ def run_batch(scenario: Scenario, options: SimOptions, initial: State,
     todo = [i for i in range(plan.n_chunks) if i not in stored]
     t0 = time.perf_counter()
     compiled = fn.lower(*shared, *chunk_args(todo[0] if todo else 0)).compile()
-    timing = {"compile_s": time.perf_counter() - t0}
+    timing = {"compile_s": time.perf_counter() - t0,
+              "runs_here": sum(plan.size(i) for i in todo)}  # not those resumed
     outs = {i: store.load(i, compiled.out_tree) for i in sorted(stored)}
     bar = None
     if progress:

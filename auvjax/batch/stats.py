@@ -60,7 +60,10 @@ def summarize_batch(batch: BatchResult) -> dict:
                            "counted above and excluded",
         "metrics": stats(finished),
         "metrics_converged": stats(conv),
-        "throughput_steps_per_s": (n * info["n_steps"] / run_s) if run_s > 0 else None,
+        # over the runs this call did (a resumed batch's stored chunks took no time here)
+        "throughput_steps_per_s": (info.get("runs_here", n) * info["n_steps"] / run_s
+                                   if run_s > 0 else None),
+        "runs_resumed": n - info.get("runs_here", n),
         "compile_s": info["compile_s"],
         "run_s": run_s,
         "devices": info["devices"],

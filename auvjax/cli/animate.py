@@ -7,6 +7,7 @@ import textwrap
 
 from ..plots.animate import DEFAULT_FPS, DEFAULT_MAX_FRAMES
 from ..jobs import animate_job
+from ..jobs._animate import DEFAULT_RUNS
 from . import add_config_args
 
 __all__ = ["register"]
@@ -36,8 +37,9 @@ def register(subparsers) -> None:
     p.add_argument("--from", dest="source", metavar="DIR",
                    help="directory written by `auvjax simulate --out DIR` (trajectory.npz + "
                    "config.toml) or `auvjax montecarlo --out DIR` (runs.npz)")
-    p.add_argument("--runs", type=int, default=8, metavar="K",
-                   help="Monte Carlo source: animate the first K runs (default 8)")
+    p.add_argument("--runs", type=int, default=None, metavar="K",
+                   help=f"Monte Carlo source: animate the first K runs (default {DEFAULT_RUNS} "
+                   "or all of a smaller batch)")
     p.add_argument("--fps", type=int, default=DEFAULT_FPS,
                    help=f"frames per second (default {DEFAULT_FPS})")
     p.add_argument("--every", type=int, default=None, metavar="K",

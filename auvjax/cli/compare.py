@@ -16,8 +16,9 @@ __all__ = ["register"]
 
 def _main(args) -> int:
     cfg = config_from_args(args)
-    controllers = (None if args.controllers is None
-                   else controllers_from_config(cfg, args.controllers))
+    names = args.controllers if args.controllers is not None else cfg["compare"]["controllers"]
+    controllers = (controllers_from_config(cfg, names)
+                   if names or args.controllers is not None else None)
     compare_job(cfg, args.out, figures=not args.no_figures, name=args.scenario,
                 controllers=controllers)
     return 0
@@ -39,7 +40,8 @@ def register(subparsers) -> None:
     p.add_argument("--out", metavar="DIR", default="out/compare",
                    help="output directory (default: out/compare)")
     p.add_argument("--controllers", metavar="A,B,...",
-                   help="compare these controllers instead of the paper's modes (any of "
+                   help="compare these controllers (compare.controllers) instead of the "
+                   "paper's modes (any of "
                    f"{', '.join(controller_names())}); the configured one "
                    "([controller] type) runs with its [controller] keys, the others with "
                    "their defaults")

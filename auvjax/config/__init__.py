@@ -11,6 +11,7 @@ from .io import Config as Config
 from .io import applicable_sections as applicable_sections
 from .io import load_config as load_config
 from .io import parse_override as parse_override
+from .io import resolved_sections as resolved_sections
 from .io import to_toml as to_toml
 from .registry import CONTROLLERS as CONTROLLERS
 from .registry import DEFAULT_CONTROLLER as DEFAULT_CONTROLLER

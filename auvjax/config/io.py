@@ -21,7 +21,8 @@ from .registry import CONTROLLERS, check_controller_section
 from .scenarios import scenario_file
 from .schema import PATH_KEYS, SCHEMA, toml_value
 
-__all__ = ["Config", "load_config", "parse_override", "to_toml", "applicable_sections"]
+__all__ = ["Config", "load_config", "parse_override", "to_toml", "applicable_sections",
+           "resolved_sections"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -106,6 +107,9 @@ def load_config(files: Iterable = (), overrides: Iterable[str] = (), doc: dict |
         doc: an extra already-parsed TOML mapping, applied after the files.
     """
     given: dict = {}
+    if scenario is not None and not str(scenario).strip():
+        raise ConfigError(f"--scenario {scenario!r} is empty; give a name (see `auvjax "
+                          "scenarios`)")
     if scenario:
         files = [scenario_file(scenario)] + list(files)
     for f in files:
@@ -156,6 +160,20 @@ def applicable_sections(sections: dict) -> dict:
     if path is not None and path.get("type") in PATH_KEYS:
         other = set().union(*PATH_KEYS.values()) - PATH_KEYS[path["type"]]
         out["path"] = {k: v for k, v in path.items() if k not in other}
+    return out
+
+
+def resolved_sections(cfg: Config, updates: dict | None = None) -> dict:
+    """``cfg.sections`` with ``updates`` (``{"section.key": value}``: what a command's
+    flags chose, e.g. ``--n``, ``--seed``, ``--precision``) folded in: what the
+    command's ``config.toml`` holds, so that ``--config DIR/config.toml`` alone redoes
+    the run. A key outside :data:`auvjax.SCHEMA` is a bug (``KeyError``)."""
+    out = {k: dict(v) for k, v in cfg.sections.items()}
+    for name, value in (updates or {}).items():
+        section, key = name.split(".", 1)
+        if section != "controller" and key not in SCHEMA[section]:
+            raise KeyError(name)
+        out[section][key] = value
     return out
 
 

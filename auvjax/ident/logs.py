@@ -31,6 +31,7 @@ import numpy as np
 
 from .._errors import ConfigError
 from .._userpaths import read_npz
+from ..outputs import save_npz, write_text
 
 __all__ = ["Log", "STATE_COLUMNS", "FORCE_COLUMNS", "COLUMNS", "read_log", "write_log",
            "make_log", "force_at"]
@@ -185,7 +186,7 @@ def write_log(log: Log, path) -> Path:
     p = Path(path)
     cols = log.columns()
     if p.suffix.lower() == ".npz":
-        np.savez(p, **cols)
+        save_npz(p, cols)
     elif p.suffix.lower() == ".csv":
         names = list(cols)
         buf = io.StringIO()
@@ -194,7 +195,7 @@ def write_log(log: Log, path) -> Path:
         for k in range(len(log.t)):
             w.writerow(["" if not np.isfinite(cols[c][k]) else repr(float(cols[c][k]))
                         for c in names])
-        p.write_text(buf.getvalue(), encoding="utf-8")
+        write_text(p, buf.getvalue())
     else:
         raise ConfigError(f"--out {str(path)!r}: expected a .csv or .npz file")
     return p

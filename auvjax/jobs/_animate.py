@@ -36,16 +36,30 @@ from ..config import load_config, plant_from_config
 from ._common import samples, save_every_for, trajectory_arrays
 from .._userpaths import check_source_dir, prepare_out_file, read_npz
 
-__all__ = ["animate_job"]
+__all__ = ["animate_job", "DEFAULT_RUNS"]
+
+#: Runs of a Monte Carlo source animated by default (``--runs``).
+DEFAULT_RUNS = 8
 
 
 def _config(spec: dict, cfg_file=None):
-    """The configuration: ``spec`` (scenario, configs, overrides) or, when it names no
-    file, the source's ``cfg_file`` with the overrides on top."""
-    if cfg_file is not None and not spec["scenario"] and not spec["configs"]:
-        return load_config(files=[cfg_file], overrides=spec["overrides"])
+    """The configuration: ``spec`` (scenario, configs, overrides) or the source's
+    ``cfg_file`` (:func:`_check_from` refuses a ``spec`` beside a source)."""
+    if cfg_file is not None:
+        return load_config(files=[cfg_file])
     return load_config(files=spec["configs"], overrides=spec["overrides"],
                        scenario=spec["scenario"])
+
+
+def _check_from(spec: dict) -> None:
+    """A source directory brings its own configuration: a scenario, a config file or an
+    override beside ``--from`` would draw its runs against another world; refused."""
+    for flag, given in (("--scenario", spec["scenario"] is not None),
+                        ("--config", spec["configs"]),
+                        ("--set", spec["overrides"])):
+        if given:
+            raise ValueError(f"{flag} conflicts with --from: the source directory's "
+                             "config.toml is the configuration of its runs; give one of them")
 
 
 def _from_simulate(spec, d: _FsPath):
@@ -56,7 +70,7 @@ def _from_simulate(spec, d: _FsPath):
     return [load_trajectory(d / "trajectory.npz")], cfg, None
 
 
-def _from_montecarlo(spec, d: _FsPath, runs: int):
+def _from_montecarlo(spec, d: _FsPath, runs):
     cfg_file = d / "config.toml"
     cfg = _config(spec, cfg_file if cfg_file.is_file() else None)
     data = read_npz(d / "runs.npz")
@@ -68,7 +82,9 @@ def _from_montecarlo(spec, d: _FsPath, runs: int):
                          + (" ..." if len(missing) > 4 else "")
                          + " (write it with `auvjax montecarlo --out DIR`)")
     n = int(np.shape(data["initial_x"])[0])
-    k = min(int(runs), n)
+    if runs is not None and runs > n:
+        raise ValueError(f"--runs {runs}: {d / 'runs.npz'} holds {n} runs")
+    k = min(DEFAULT_RUNS if runs is None else int(runs), n)
     initial = State(**{f: np.asarray(data[f"initial_{f}"])[:k] for f in State._fields})
     vehicle = VehicleParams(**{f: np.asarray(data[f"plant_{f}"])[:k] for f in
                                VehicleParams._fields})
@@ -85,19 +101,21 @@ def _from_montecarlo(spec, d: _FsPath, runs: int):
     return [samples(trajectory_arrays(traj))], cfg, labels
 
 
-def animate_job(out, *, source=None, scenario=None, configs=(), overrides=(), runs: int = 8,
+def animate_job(out, *, source=None, scenario=None, configs=(), overrides=(), runs=None,
                 fps: int = DEFAULT_FPS, every=None, max_frames: int = DEFAULT_MAX_FRAMES,
                 echo=print) -> dict:
     """Write the GIF ``out`` of ``source`` (a directory, see the module docstring) or of
     a fresh run of the configuration (``scenario``, ``configs`` files, ``overrides``);
-    ``runs``: the first runs of a Monte Carlo source. Returns
+    ``runs``: the first runs of a Monte Carlo source (default :data:`DEFAULT_RUNS`, or
+    all of a smaller batch; more than it holds is refused). Returns
     :func:`auvjax.plots.animate.animate_runs`'s info."""
-    if runs < 1:
+    if runs is not None and runs < 1:
         raise ValueError(f"--runs must be >= 1, got {runs}")
     prepare_out_file(out, suffix=".gif")  # a bad --out: refused before the run
     spec = dict(scenario=scenario, configs=list(configs), overrides=list(overrides))
     labels = None
     if source is not None:
+        _check_from(spec)
         d = check_source_dir(source)
         if (d / "trajectory.npz").is_file():
             trajs, cfg, labels = _from_simulate(spec, d)

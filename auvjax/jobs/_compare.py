@@ -29,7 +29,6 @@ bad input exits 2.
 from __future__ import annotations
 
 import dataclasses
-import json
 import sys
 import warnings
 
@@ -39,11 +38,13 @@ import numpy as np
 from .._errors import ConfigError
 from .._simulate import simulate
 from ..plants.nominal import NominalPlant
-from ..config import SCHEMA, ConfiguredController, plant_from_config, to_toml
-from ..config.registry import DEFAULT_CONTROLLER, controller_spec
+from ..config import (SCHEMA, ConfiguredController, plant_from_config, resolved_sections,
+                      to_toml)
+from ..config.registry import DEFAULT_CONTROLLER, controller_names, controller_spec
 from ..plots.compare import write_compare_figures
 from ..reports import COMPARE_MODES, compare_metrics, markdown_table, tail_window
 from .._userpaths import prepare_out_dir
+from ..outputs import write_json, write_text
 
 __all__ = ["compare_job"]
 
@@ -105,7 +106,7 @@ def compare_job(cfg, outdir=None, figures: bool = True, modes=COMPARE_MODES, ech
             print(f"auvjax: warning: {w.message}", file=sys.stderr)
     table = markdown_table(results)
     if outdir is not None:
-        (outdir / "compare.json").write_text(json.dumps(results, indent=2, allow_nan=False) + "\n")
+        write_json(outdir / "compare.json", results, allow_nan=False)
         paper = cfg["controller"]["type"] == DEFAULT_CONTROLLER
         what = ("Controller modes" if by_mode and paper else
                 f"Modes of controller `{cfg['controller']['type']}`" if by_mode
@@ -126,8 +127,10 @@ def compare_job(cfg, outdir=None, figures: bool = True, modes=COMPARE_MODES, ech
                  "the horizon, the `last min(100 s, T/3)` row the peak over the late "
                  f"window (here the last {tail_window(cfg.sim.horizon):g} s); produced "
                  "forces differ from the commanded ones where the plant saturates.", ""]
-        (outdir / "compare.md").write_text("\n".join(head) + "\n" + table + "\n" + "\n".join(notes))
-        (outdir / "config.toml").write_text(to_toml(cfg.sections))
+        write_text(outdir / "compare.md", "\n".join(head) + "\n" + table + "\n" + "\n".join(notes))
+        names = "" if by_mode or not set(runs) <= set(controller_names()) else ",".join(runs)
+        write_text(outdir / "config.toml",
+                   to_toml(resolved_sections(cfg, {"compare.controllers": names})))
         if figures:
             write_compare_figures(trajs, cfg.scenario, outdir, cfg.sim.horizon,
                                   f" ({name})" if name else "")

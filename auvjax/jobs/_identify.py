@@ -28,7 +28,6 @@ not converge (outputs still written, flagged).
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import shutil
@@ -41,6 +40,7 @@ from tqdm.auto import tqdm
 
 from .._errors import ConfigError
 from .._userpaths import prepare_out_dir, prepare_out_file
+from ..outputs import write_json, write_text
 from .._vehicle import VehicleParams
 from ..config import plant_from_config
 from ..config.schema import toml_value
@@ -138,8 +138,8 @@ def identify_job(cfg, log_paths, free, outdir, sigma=None, segment=DEFAULT_SEGME
         bar.close()
     tmp = Path(tempfile.mkdtemp(dir=parent, prefix=f".{out.name}-"))
     try:
-        (tmp / "vehicle.toml").write_text(vehicle_toml(res.vehicle))
-        (tmp / "fit.json").write_text(json.dumps(_report(res), indent=2) + "\n")
+        write_text(tmp / "vehicle.toml", vehicle_toml(res.vehicle))
+        write_json(tmp / "fit.json", _report(res))
         if figures:
             write_identify_figures(logs, res, tmp / "figures")
         if not out.exists():

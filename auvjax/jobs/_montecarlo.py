@@ -20,7 +20,6 @@ montecarlo --cpu-devices`` calls).
 from __future__ import annotations
 
 import dataclasses
-import json
 import resource
 import time
 from typing import Any, NamedTuple
@@ -33,11 +32,12 @@ from .._errors import ConfigError
 from ..batch import (ChunkStore, MonteCarlo, batch_trajectories, check_plant_spreads,
                      is_writer, run_batch, run_dtype, sample_plant_draws, sample_runs,
                      summarize_batch)
-from ..config import plant_errors, plant_from_config, to_toml
+from ..config import plant_errors, plant_from_config, resolved_sections, to_toml
 from ..plants import perturb_vehicle
 from ..plots.montecarlo import plot_metric_cdfs, plot_spaghetti, plot_starts
 from ._common import save_every_for
 from .._userpaths import prepare_out_dir
+from ..outputs import save_npz, write_json, write_text
 
 __all__ = ["montecarlo_job"]
 
@@ -118,7 +118,9 @@ def montecarlo_job(cfg, outdir, *, n=None, seed=None, chunk=None, precision=None
     if not is_writer():  # several processes (jax.distributed): process 0 writes
         return summary
     _write_runs(out / "runs.npz", initial, vehicle, batch, mc.seed, draws)
-    (out / "config.toml").write_text(to_toml(cfg.sections))
+    write_text(out / "config.toml", to_toml(resolved_sections(
+        cfg, {"sim.precision": precision, **{f"montecarlo.{k}": v
+                                              for k, v in mc.section().items()}})))
     t0 = time.perf_counter()
     if figures:
         _write_figures(out / "figures", cfg.scenario, opts, batch, runs, mc.n_trajectories)
@@ -131,7 +133,7 @@ def montecarlo_job(cfg, outdir, *, n=None, seed=None, chunk=None, precision=None
         diverged_examples=[{"run": int(i), "reason": reasons[i]}
                            for i in np.flatnonzero(batch.diverged)[:20]],
     )
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default))
+    write_json(out / "summary.json", summary, default=_json_default)
     store.remove()  # the batch is complete: runs.npz holds every chunk
     echo(f"{batch.n} runs: {summary['converged']} converged, {summary['not_converged']} "
           f"not converged, {summary['diverged']} diverged {summary['diverged_by_reason']}; "
@@ -164,7 +166,7 @@ def _write_runs(path, initial, vehicle, batch, seed, draws=None) -> None:
     arrays.update(status=batch.status, status_name=batch.status_names.astype(str),
                   status_names=np.asarray(MC_STATUS), run_index=np.arange(batch.n),
                   seed=np.asarray(seed))
-    np.savez_compressed(path, **arrays)
+    save_npz(path, arrays, compressed=True)
 
 
 def _write_figures(figs, sc, opts, batch, runs: _Runs, n_trajectories: int) -> None:

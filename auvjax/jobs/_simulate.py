@@ -24,7 +24,6 @@ Returns the exit status of ``auvjax simulate``: 0 for a run that reached the hor
 
 from __future__ import annotations
 
-import json
 import sys
 import time
 import warnings
@@ -40,6 +39,7 @@ from ..plots.paper import write_paper_figures
 from ..reports import summarize_run
 from ._common import samples, trajectory_arrays
 from .._userpaths import prepare_out_dir
+from ..outputs import save_npz, write_json, write_text
 
 __all__ = ["simulate_job"]
 
@@ -129,10 +129,10 @@ def simulate_job(cfg, outdir, figures: bool = True, echo=print) -> int:
     written = []
     if sol.trajectory is not None:
         arrays = trajectory_arrays(sol.trajectory)
-        np.savez(outdir / "trajectory.npz", **arrays)
+        save_npz(outdir / "trajectory.npz", arrays)
         written.append("trajectory.npz")
-    (outdir / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
-    (outdir / "config.toml").write_text(to_toml(cfg.sections))
+    write_json(outdir / "summary.json", summary, allow_nan=False)
+    write_text(outdir / "config.toml", to_toml(cfg.sections))
     written += ["summary.json", "config.toml"]
     if figures and sol.trajectory is not None:
         traj = samples(arrays)

@@ -12,6 +12,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..outputs import save_figure
 from .paper import _figure
 
 __all__ = ["write_compare_figures"]
@@ -59,7 +60,7 @@ def write_compare_figures(trajs: dict, scenario, outdir, horizon: float, title: 
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title(f"paths, {len(trajs)} {what}{title}", fontsize=10)
-    fig.savefig(outdir / "compare_path.png")
+    save_figure(fig, outdir / "compare_path.png")
     written.append(outdir / "compare_path.png")
 
     if what == "controllers":
@@ -92,7 +93,7 @@ def write_compare_figures(trajs: dict, scenario, outdir, horizon: float, title: 
     axes[3].set_title("sway force commanded but not produced", fontsize=9)
     axes[2].legend(fontsize=7, ncol=2)
     fig.suptitle(f"{len(trajs)} {what}{title}", fontsize=10)
-    fig.savefig(outdir / "compare_signals.png")
+    save_figure(fig, outdir / "compare_signals.png")
     written.append(outdir / "compare_signals.png")
     return written
 
@@ -120,5 +121,5 @@ def _controller_signals(trajs: dict, colors: dict, outdir, title: str):
     axes[3].set_title("commanded (solid), produced by the plant (dashed)", fontsize=9)
     fig.suptitle(f"{len(trajs)} controllers{title}", fontsize=10)
     p = _FsPath(outdir) / "compare_signals.png"
-    fig.savefig(p)
+    save_figure(fig, p)
     return p

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ..ident.logs import STATE_COLUMNS
+from ..outputs import save_figure
 from .paper import _figure
 
 __all__ = ["write_identify_figures"]
@@ -50,7 +51,7 @@ def write_identify_figures(logs, result, outdir) -> list:
                 axes[0, 0].legend(loc="best", fontsize=7)
             axes[-1, 0].set_xlabel("t [s]")
             path = outdir / f"{kind}_{_stem(lg.name, i)}.png"
-            fig.savefig(path, dpi=90)
+            save_figure(fig, path, dpi=90)
             written.append(path)
     fig = _figure(figsize=(5, 4.4))
     ax = fig.subplots()
@@ -61,5 +62,5 @@ def write_identify_figures(logs, result, outdir) -> list:
     fig.colorbar(im, ax=ax, label="correlation")
     ax.set_title("correlation of the estimates")
     path = outdir / "correlation.png"
-    fig.savefig(path, dpi=90)
+    save_figure(fig, path, dpi=90)
     return written + [path]

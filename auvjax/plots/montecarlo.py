@@ -8,6 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._path import path_point
+from ..outputs import save_figure
 
 __all__ = ["plot_spaghetti", "plot_starts", "plot_metric_cdfs"]
 
@@ -58,7 +59,7 @@ def plot_spaghetti(path, traj, names, filename, title="Monte Carlo runs"):
     ax.set_title(title)
     ax.legend(loc="best", fontsize=8)
     fig.tight_layout()
-    fig.savefig(filename, dpi=120)
+    save_figure(fig, filename, dpi=120)
     plt.close(fig)
 
 
@@ -79,7 +80,7 @@ def plot_starts(path, x0, y0, names, filename, title="start positions by status"
     ax.set_title(title)
     ax.legend(loc="best", fontsize=8, markerscale=3)
     fig.tight_layout()
-    fig.savefig(filename, dpi=120)
+    save_figure(fig, filename, dpi=120)
     plt.close(fig)
 
 
@@ -116,5 +117,5 @@ def plot_metric_cdfs(metrics: dict, mask, filename, title="metrics over finished
         ax.axis("off")
     fig.suptitle(f"{title} (n = {int(np.sum(mask))})", fontsize=10)
     fig.tight_layout()
-    fig.savefig(filename, dpi=110)
+    save_figure(fig, filename, dpi=110)
     plt.close(fig)

@@ -31,6 +31,7 @@ import jax
 import numpy as np
 
 from .._vehicle import hull_outline
+from ..outputs import save_figure
 from ..controllers.paper import (Gains, Reference, Transition, paper_params_in,
                                  transition_factor)
 
@@ -404,6 +405,6 @@ def write_paper_figures(traj, scenario, params, outdir, summary: Optional[dict] 
     written = []
     for name, fig in figs.items():
         p = outdir / f"{name}.png"
-        fig.savefig(p, dpi=DPI, pil_kwargs={"compress_level": 1})  # zlib 1: -17% CPU, +10% size
+        save_figure(fig, p, dpi=DPI, pil_kwargs={"compress_level": 1})  # zlib 1: -17% CPU, +10% size
         written.append(p)
     return written
