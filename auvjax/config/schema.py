@@ -161,6 +161,11 @@ SCHEMA: dict[str, dict[str, tuple[Any, str, str]]] = {
                         "the paper controller's rates of (12): hand-derived (fast) or "
                         "jax.linearize (definition)"),
     },
+    # `auvjax compare` (what --controllers sets; its config.toml records it)
+    "compare": {
+        "controllers": ("", "str", "comma-separated controllers to compare (see `auvjax "
+                        "controllers`); empty: the paper controller's four modes"),
+    },
     # Monte Carlo (auvjax.batch, `auvjax montecarlo`): the fields of auvjax.MonteCarlo,
     # which validates them and holds their defaults and documentation
     "montecarlo": MonteCarlo.schema(),
