@@ -94,5 +94,7 @@ from .plants import RealisticPlant as RealisticPlant
 from .plants import perturb_vehicle as perturb_vehicle
 from .reports import compare_metrics as compare_metrics
 from .reports import summarize_run as summarize_run
+from . import navigators as navigators  # noqa: E402  (subpackages: aj.navigators.EKF, ...)
+from . import sensors as sensors  # noqa: E402
 
 __version__ = "0.1.0"

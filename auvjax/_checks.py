@@ -15,11 +15,23 @@ import numpy as np
 from ._errors import ConfigError
 
 __all__ = ["check_scenario", "check_masses", "check_value", "concrete", "require_finite",
-           "require_positive", "fmt_array", "MASSES"]
+           "require_positive", "fmt_array", "MASSES", "MAX_SEED", "check_seed"]
 
 #: The masses of (3) that must be positive: ``(property, rigid-body term, added mass)``,
 #: ``property = term - added mass``.
 MASSES = (("m_u", "m", "X_udot"), ("m_v", "m", "Y_vdot"), ("m_r", "I_z", "N_rdot"))
+
+#: The largest seed: ``jax.random.key`` takes a signed 64-bit integer.
+MAX_SEED = 2**63 - 1
+
+
+def check_seed(name: str, seed) -> None:
+    """:class:`auvjax.ConfigError` naming ``name`` unless ``seed`` is an integer in
+    ``[0, MAX_SEED]`` (every seed of a batch, a tune or a manoeuvre)."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise ConfigError(f"{name} must be an integer, got {seed!r}")
+    if not 0 <= int(seed) <= MAX_SEED:
+        raise ConfigError(f"{name} must be in [0, 2^63 - 1 = {MAX_SEED}], got {seed}")
 
 
 def concrete(x):

@@ -24,6 +24,8 @@ import jax.numpy as jnp
 from ._checks import check_scenario
 from ._guidance import FrenetErrors
 from ._hold import Held, apply_hold, held_rhs
+from ._navloop import check_navigation, nav_control, nav_init
+from ._rk4 import rk4_step, tree_where as _where, zeros_like_output as _zeros_like_output
 from ._numerics import TRIG_NAME
 from ._options import (SimOptions, cast, check_options, checkpoint_scheme, control_steps,
                        run_dtype)
@@ -84,6 +86,10 @@ class Solution(NamedTuple):
         metrics: :class:`Metrics`.
         final_errors: the errors (4) at ``final``, an :class:`auvjax.FrenetErrors`.
         controller_state: the controller's own state at ``final`` (``()`` if none).
+        navigation: with a navigator (not ``perfect``), the
+            :class:`auvjax.navigators.NavRecord` of the last control instant at or
+            before each saved sample (stacked like ``trajectory``), or at ``final``
+            without saving; ``None`` otherwise.
     """
 
     trajectory: Optional[Any]
@@ -94,6 +100,7 @@ class Solution(NamedTuple):
     metrics: Metrics
     final_errors: Any = None
     controller_state: Any = ()
+    navigation: Any = None
 
     @property
     def diverged(self):
@@ -134,41 +141,6 @@ def _sampled_obs(t, z, held, instant, sc, plant, controller, params):
     return _Obs(t, q, out, held_rhs(t, z, held, plant)[1]), held
 
 
-def _axpy(a, x, y):
-    return jax.tree.map(lambda xi, yi: yi + a * xi, x, y)
-
-
-def _zeros_like_output(f, t, z):
-    """Zeros shaped like ``f(t, z)``, from its shapes only (traced, not compiled)."""
-    return jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), jax.eval_shape(lambda: f(t, z)))
-
-
-def rk4_step(f, t, z, dt, zero=None):
-    """One classical RK4 step of ``dz/dt = f(t, z)``; returns ``(z_next, obs(t, z))``.
-
-    The four stages run in a ``lax.scan``, so the (large) closed-loop vector field is
-    traced and compiled once rather than four times. Stage 1 is ``f(t + 0 dt, z + 0 k)``,
-    bit for bit ``f(t, z)``; its ``obs`` is kept in the scan's carry. ``zero``:
-    :func:`_zeros_like_output` of ``f``, when the caller has it already.
-    """
-    a = jnp.asarray([0.0, 0.5, 0.5, 1.0], dtype=jnp.result_type(dt))
-    b = jnp.asarray([1.0, 2.0, 2.0, 1.0], dtype=jnp.result_type(dt)) / 6.0
-    k0, obs0 = _zeros_like_output(f, t, z) if zero is None else zero
-
-    def stage(carry, i):
-        k_prev, acc, obs_1 = carry
-        k, obs = f(t + a[i] * dt, _axpy(a[i] * dt, k_prev, z))
-        obs_1 = _where(i == 0, obs, obs_1)
-        return (k, _axpy(b[i], k, acc), obs_1), None
-
-    (_, acc, obs), _ = jax.lax.scan(stage, (k0, k0, obs0), jnp.arange(4))
-    return _axpy(dt, acc, z), obs
-
-
-def _where(c, a, b):
-    return jax.tree.map(lambda x, y: jnp.where(c, x, y), a, b)
-
-
 class _Carry(NamedTuple):
     z: Any
     k: Any  # steps taken
@@ -177,6 +149,8 @@ class _Carry(NamedTuple):
     metrics: Metrics
     prev: Any  # (V2, tau_v) at the start of the last valid step (unset before step 1)
     held: Any = ()  # sampled-data control: the Held outputs of the last step
+    nav: Any = ()  # navigation: the auvjax._navloop.NavCarry
+    i: Any = ()  # navigation: steps started, never frozen (the same in every run of a batch)
 
 
 def _all_finite(tree):
@@ -226,17 +200,22 @@ def _accumulate(m: Metrics, o: _Obs, prev, dt, valid) -> Metrics:
 
 def _step(carry: _Carry, rhs, dt, max_error, z_safe, zero, sampled=None):
     """One RK4 step of the closed loop ``rhs``, or, with ``sampled = (obs_fn, plant_fn,
-    hold)``, of the plant under the outputs held since the last control instant (one
-    every ``hold`` steps): ``obs_fn`` and ``plant_fn`` are :func:`_sampled_obs` and
-    :func:`held_rhs` bound to the run."""
+    hold, nav_fn)``, of the plant under the outputs held since the last control instant
+    (one every ``hold`` steps): ``obs_fn`` and ``plant_fn`` are :func:`_sampled_obs` and
+    :func:`held_rhs` bound to the run; ``nav_fn`` (``None``: the controller reads the
+    true state) is :func:`auvjax._navloop.nav_control` bound to it."""
     ok = carry.status == 0
     z_in = _where(ok, carry.z, z_safe)  # double where: never step a diverged state
-    held = carry.held
+    held, nav = carry.held, carry.nav
     if sampled is None:
         z_new, obs = rk4_step(rhs, carry.t, z_in, dt, zero)
     else:
-        obs_fn, plant_fn, hold = sampled
-        obs, held = obs_fn(carry.t, z_in, held, carry.k % hold == 0)
+        obs_fn, plant_fn, hold, nav_fn = sampled
+        if nav_fn is None:
+            obs, held = obs_fn(carry.t, z_in, held, carry.k % hold == 0)
+        else:  # the held outputs are the controller's on the estimate (its instants)
+            nav, held = nav_fn(carry.t, carry.i, z_in, nav, held)
+            obs, held = obs_fn(carry.t, z_in, held, False)
         z_new, _ = rk4_step(partial(plant_fn, held=held), carry.t, z_in, dt, zero)
     out = obs.out
     reason = jnp.select(
@@ -267,6 +246,8 @@ def _step(carry: _Carry, rhs, dt, max_error, z_safe, zero, sampled=None):
         metrics=metrics,
         prev=_where(valid, (out.V, out.tau_v), carry.prev),
         held=_where(valid, held, carry.held),
+        nav=_where(valid, nav, carry.nav),
+        i=carry.i if isinstance(carry.i, tuple) else carry.i + 1,
     )
     return new, obs
 
@@ -306,11 +287,13 @@ def _scan_steps(step, c, n, scheme):
     return run(c, n % seg) if n % seg else c
 
 
-@partial(jax.jit, static_argnames=("n_steps", "save_every", "controller", "checkpoint"))
-def _solve(sc, plant, params, dt, max_error, hold, *, n_steps, save_every, controller,
-           checkpoint):
+@partial(jax.jit, static_argnames=("n_steps", "save_every", "controller", "checkpoint",
+                                   "nav_info"))
+def _solve(sc, plant, params, dt, max_error, hold, navigation, *, n_steps, save_every,
+           controller, checkpoint, nav_info):
     """The run; ``hold``: ``None`` (continuous control) or the RK4 steps per control
-    period, traced (every control rate of one ``dt`` shares a program)."""
+    period, traced (every control rate of one ``dt`` shares a program); ``navigation``
+    and its static ``nav_info``: ``None``, or the run's navigation (:mod:`auvjax._navloop`)."""
     q0 = sc.initial
     z0 = (q0, plant.init(q0), controller.init(q0, params))
     t0 = jnp.zeros_like(dt)
@@ -319,10 +302,10 @@ def _solve(sc, plant, params, dt, max_error, hold, *, n_steps, save_every, contr
     out0 = zero[1].out
     carry = _Carry(z0, jnp.int32(0), t0, jnp.int32(0), _init_metrics(out0.V),
                    (out0.V, out0.tau_v))
-    held0 = ()
+    held0 = nav0 = ()
     if hold is None:
         sampled = None
-        obs_at = lambda t, k, z, held: rhs(t, z)[1]  # noqa: E731
+        obs_at = lambda t, k, z, held, nav: (rhs(t, z)[1], nav)  # noqa: E731
     else:
         obs_fn = partial(_sampled_obs, sc=sc, plant=plant, controller=controller,
                          params=params)
@@ -330,8 +313,21 @@ def _solve(sc, plant, params, dt, max_error, hold, *, n_steps, save_every, contr
         held0 = Held.of(out0)
         zero = _zeros_like_output(partial(plant_fn, held=held0), t0, z0)
         carry = carry._replace(held=held0)
-        sampled = (obs_fn, plant_fn, hold)
-        obs_at = lambda t, k, z, held: obs_fn(t, z, held, k % hold == 0)[0]  # noqa: E731
+        nav_fn = None
+        if nav_info is not None:
+            control = lambda t, q, cs: controller(t, q, cs, sc.path, params,  # noqa: E731
+                                                  lateral_lost=plant.lateral_lost(t))
+            nav_fn = partial(nav_control, navigation=navigation, info=nav_info, dt=dt,
+                             control=control)
+            nav0 = nav_init(navigation, nav_info, q0, t0)
+            carry = carry._replace(nav=nav0, i=jnp.int32(0))
+        sampled = (obs_fn, plant_fn, hold, nav_fn)
+
+        def obs_at(t, k, z, held, nav):
+            if nav_fn is None:
+                return obs_fn(t, z, held, k % hold == 0)[0], nav
+            nav, held = nav_fn(t, k, z, nav, held)
+            return obs_fn(t, z, held, False)[0], nav
     step = partial(_step, rhs=rhs, dt=dt, max_error=max_error, z_safe=z0, zero=zero,
                    sampled=sampled)
     scheme = checkpoint
@@ -342,31 +338,34 @@ def _solve(sc, plant, params, dt, max_error, hold, *, n_steps, save_every, contr
     if save_every is None:
         carry = run(carry, n_steps)
         traj = None
-        final_obs = obs_at(carry.t, carry.k, carry.z, carry.held)  # z is valid
+        final_obs, final_nav = obs_at(carry.t, carry.k, carry.z, carry.held, carry.nav)
+        nav_out = final_nav.record if nav_info is not None else None
     else:
         # Save the state at the end of each chunk and evaluate the controller's
         # signals there afterwards: emitting per-step outputs from inside the loop
         # was measured slower on CPU.
         def chunk(c, _):
             c = run(c, save_every)
-            return c, (c.z, c.k, c.held)
+            return c, (c.z, c.k, c.held, c.nav)
 
         carry, saved = jax.lax.scan(chunk, carry, None, length=n_steps // save_every)
         # the samples, then the final state at its own time (z is valid), in one
         # vmapped evaluation: one more copy of the closed loop to trace, not two
-        zs, ks, helds = jax.tree.map(lambda a, b, c: jnp.concatenate([a[None], b, c[None]]),
-                                     (z0, jnp.int32(0), held0), saved,
-                                     (carry.z, carry.k, carry.held))
+        zs, ks, helds, navs = jax.tree.map(
+            lambda a, b, c: jnp.concatenate([a[None], b, c[None]]),
+            (z0, jnp.int32(0), held0, nav0), saved, (carry.z, carry.k, carry.held, carry.nav))
         ts = jnp.arange(n_steps // save_every + 1).astype(dt.dtype) * (save_every * dt)
-        obs = jax.vmap(obs_at)(jnp.append(ts, carry.t), ks, zs, helds)
+        obs, navs = jax.vmap(obs_at)(jnp.append(ts, carry.t), ks, zs, helds, navs)
         final_obs = jax.tree.map(lambda a: a[-1], obs)
+        nav_out = (jax.tree.map(lambda a: a[:-1], navs.record) if nav_info is not None
+                   else None)
         traj = jax.vmap(lambda o: controller.record(o.t, o.q, o.out, o.tau_act))(
             jax.tree.map(lambda a: a[:-1], obs))
     return Solution(trajectory=traj, final=carry.z[0], final_output=final_obs.out.signals,
                     status=carry.status, t_end=carry.t, metrics=carry.metrics,
                     final_errors=FrenetErrors(x_e=final_obs.out.x_e, y_e=final_obs.out.y_e,
                                               psi_e=final_obs.out.psi_e),
-                    controller_state=carry.z[2])
+                    controller_state=carry.z[2], navigation=nav_out)
 
 
 def check_controller(controller) -> Controller:
@@ -381,7 +380,8 @@ def check_controller(controller) -> Controller:
 
 
 def simulate(scenario: Scenario, options: SimOptions = SimOptions(), plant=None,
-             controller: Optional[Controller] = None, params=None) -> Solution:
+             controller: Optional[Controller] = None, params=None, *,
+             navigation=None) -> Solution:
     """Run the closed loop of ``scenario`` for ``options.horizon`` seconds.
 
     Pure and traceable: ``jax.vmap`` over any leaves of ``scenario``, ``plant`` or
@@ -400,6 +400,11 @@ def simulate(scenario: Scenario, options: SimOptions = SimOptions(), plant=None,
             ``controller.default_params(scenario)`` (for the paper's controller: Table 3
             gains and the paper's thresholds and references, with the scenario's vehicle
             as its model).
+        navigation: ``None`` (the controller reads the true state), or an
+            :class:`auvjax.navigators.Navigation`: sensors sampled on the true state and
+            a navigator whose estimate the controller receives, at the control instants
+            (needs ``options.control_rate > 0``; docs/navigation.md). ``perfect`` is the
+            run without navigation, bit for bit.
 
     Returns:
         A :class:`Solution`.
@@ -422,9 +427,17 @@ def simulate(scenario: Scenario, options: SimOptions = SimOptions(), plant=None,
     if params is None:  # resolved here: the parameters are traced, never constants
         params = controller.default_params(scenario)
     controller.check(scenario, params, options)
+    nav_info = check_navigation(navigation, options, hold)
     sc, plant, params = cast(scenario, dtype), cast(plant, dtype), cast(params, dtype)
+    if nav_info is None:
+        navigation = None
+    else:  # the key stays a key
+        navigation = navigation.replace(**{f: cast(getattr(navigation, f), dtype)
+                                           for f in ("sensors", "params", "initial_scale")})
     return _solve(
         sc, plant, params, jnp.asarray(options.dt, dtype), jnp.asarray(options.max_error, dtype),
-        None if hold is None else jnp.int32(hold), n_steps=n_steps, save_every=options.save_every, controller=controller,
+        None if hold is None else jnp.int32(hold), navigation, n_steps=n_steps,
+        save_every=options.save_every, controller=controller,
         checkpoint=checkpoint_scheme(options.checkpoint),  # True and its scheme: one program
+        nav_info=nav_info,
     )

@@ -19,7 +19,7 @@ import auvjax as aj
 from auvjax.cli import main
 from auvjax.jobs import (EXIT_INTERRUPTED, EXIT_TERMINATED, Interrupted, batch_precision,
                          sigterm_as_interrupt)
-from auvjax.jobs._signals import interrupt_message, interrupt_status
+from auvjax.jobs import interrupt_message, interrupt_status
 
 SHORT = ["--set", "sim.horizon=1.0"]
 COMMANDS = {
@@ -141,16 +141,19 @@ def test_corrupt_chunk_manifest_is_named(tmp_path, compiles):
              "manifest.json", "delete", compiles=compiles)
 
 
-def test_internal_oserror_keeps_its_traceback(monkeypatch, tmp_path):
-    """A real OSError in the project's code is a bug: it propagates (traceback)."""
+def test_internal_oserror_keeps_its_traceback(monkeypatch, tmp_path, capsys):
+    """A real OSError in the project's code is a bug: its traceback is printed, then one
+    line, exit 3 (not 1, a diverged run, nor 2, bad input)."""
     import auvjax.jobs._simulate as js
 
     def broken(*a, **k):
         raise FileNotFoundError(2, "No such file or directory", "/internal/table.dat")
 
     monkeypatch.setattr(js, "plant_from_config", broken)
-    with pytest.raises(FileNotFoundError):
-        main(["simulate", *SHORT, "--no-figures", "--out", str(tmp_path / "o")])
+    assert main(["simulate", *SHORT, "--no-figures", "--out", str(tmp_path / "o")]) == 3
+    err = capsys.readouterr().err
+    assert "Traceback" in err and "FileNotFoundError" in err
+    assert err.strip().splitlines()[-1].startswith("auvjax: error: internal error")
 
 
 def test_sigterm_becomes_an_interrupt():

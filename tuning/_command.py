@@ -41,6 +41,7 @@ import numpy as np
 from auvjax import path_point, plant_from_config, simulate, to_toml
 from auvjax.batch import is_writer
 from auvjax.config import controller_spec, resolved_sections
+from auvjax.jobs import check_cost, tune_cost
 from auvjax.outputs import save_figure, write_json, write_text
 
 from ._cost import CostModel
@@ -229,6 +230,10 @@ def run_command(cfg, args) -> int:
         raise ValueError(f"--stop-after must be >= 1, got {args.stop_after}")
     settings = settings_from_config(cfg, steps=args.steps, batch=args.batch, seed=args.seed,
                                     tune=args.tune, method=getattr(args, "method", None))
+    s = settings
+    check_cost(tune_cost(s.batch, s.heldout, s.steps, s.sim_options(cfg.sim), s.gradient,
+                         len(s.tune)), args.out, yes=getattr(args, "yes", False),
+               command="tune")
     os.makedirs(args.out, exist_ok=True)
     t0 = time.perf_counter()
     result = tune(cfg, settings, out_dir=args.out, resume=args.resume,

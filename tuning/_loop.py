@@ -17,6 +17,7 @@ from typing import Any, Callable, NamedTuple
 
 import jax
 from auvjax.batch import is_writer
+from auvjax.jobs import check_interrupt
 
 from ._checkpoint import load_state, save_state
 
@@ -117,6 +118,7 @@ def drive(model, s, heldout, draw, state: LoopState, advance: Callable,
         while state.step < s.steps and (stop_after is None or done_here < stop_after):
             key_next, sub = jax.random.split(state.key)
             theta_next, row, commit = advance(state.theta, draw(sub), sub)
+            check_interrupt()  # a Ctrl-C lost in a callback while the step compiled
             rec = dict(step=state.step + 1, **row, heldout=math.nan, heldout_diverged=math.nan)
             new_best = heldout_best(model, s, heldout, theta_next, state.step + 1, rec,
                                     state.best_J, state.baseline)

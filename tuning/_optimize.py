@@ -37,7 +37,7 @@ import numpy as np
 import optax
 
 from auvjax import SCHEMA, ConfigError, MonteCarlo, SimOptions
-from auvjax.batch import first_difference
+from auvjax.batch import check_seed, first_difference
 from auvjax.config import controller_spec, plant_errors, plant_from_config
 
 from ._cost import GRADIENTS, CostModel, CostWeights
@@ -132,8 +132,7 @@ def _check_numbers(t: dict) -> None:
     for k in ("batch", "steps", "eval_every", "heldout", "checkpoint_every"):
         need(k, lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 1,
              "an integer >= 1")
-    need("seed", lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 0,
-         "an integer >= 0")
+    check_seed("tuning.seed", t["seed"])
     if t["gradient"] not in GRADIENTS:
         raise ConfigError(f"tuning.gradient must be one of {', '.join(GRADIENTS)}; "
                           f"got {t['gradient']!r}")

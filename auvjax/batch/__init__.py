@@ -1,6 +1,8 @@
 """Batches of independent runs (Monte Carlo): the typed specification and sampling, the
 plant of each run, devices, running, resumable chunks, statistics."""
 
+from .._checks import MAX_SEED as MAX_SEED
+from .._checks import check_seed as check_seed
 from .._options import cast as cast
 from .._options import run_dtype as run_dtype
 from .chunks import ChunkStore as ChunkStore

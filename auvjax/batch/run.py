@@ -29,8 +29,10 @@ from jax.sharding import NamedSharding, PartitionSpec as P
 from tqdm.auto import tqdm
 
 from .._checks import check_scenario
+from .._signals import check_interrupt
 from .._guidance import FrenetErrors
-from .._options import SimOptions, cast, check_options, run_dtype
+from .._navloop import check_navigation
+from .._options import SimOptions, cast, check_options, control_steps, run_dtype
 from .._scenario import Scenario
 from .._simulate import Metrics, check_controller, simulate
 from .._state import State
@@ -152,29 +154,38 @@ class _PerRun(NamedTuple):
 
     vehicle: bool
     draw: bool
+    keys: bool = False
 
     def unpack(self, runs):
-        """``(initial, vehicle or None, draw or None)`` of the per-run arguments."""
+        """``(initial, vehicle or None, draw or None, key data or None)`` of the per-run
+        arguments."""
         it = iter(runs)
         ini = next(it)
-        return ini, next(it) if self.vehicle else None, next(it) if self.draw else None
+        return (ini, next(it) if self.vehicle else None, next(it) if self.draw else None,
+                next(it) if self.keys else None)
 
 
-def _one_run(sc, params, pc, opts, controller, ini, veh, draw) -> RunOutcome:
+def _navigation_of_run(nav, key_data):
+    """The batch's navigation template with the run's key (``None``: no navigation)."""
+    return None if nav is None else nav.replace(key=jax.random.wrap_key_data(key_data))
+
+
+def _one_run(sc, params, pc, nav, opts, controller, ini, veh, draw, key) -> RunOutcome:
     sol = simulate(sc._replace(initial=ini), opts, plant_of_run(*pc, veh, draw), controller,
-                   params)
+                   params, navigation=_navigation_of_run(nav, key))
     return RunOutcome(sol.status, sol.t_end, sol.metrics, sol.final_errors, sol.final)
 
 
 @lru_cache(maxsize=16)
 def _batch_program(opts: SimOptions, controller, devices: tuple, per_run: _PerRun):
-    """``fn(sc, params, plant_ctx, initial[, vehicle][, draw])``; ``plant_ctx =
-    (template, errors)``, replicated (``(None, None)``: exact model)."""
-    k = 1 + per_run.vehicle + per_run.draw
-    body = jax.vmap(lambda sc, pa, pc, *runs: _one_run(sc, pa, pc, opts, controller,
-                                                       *per_run.unpack(runs)),
-                    in_axes=(None, None, None) + (0,) * k)
-    sharded = shard_runs(body, devices, (P(), P(), P()) + (P("batch"),) * k)
+    """``fn(sc, params, plant_ctx, navigation, initial[, vehicle][, draw][, keys])``;
+    ``plant_ctx = (template, errors)``, replicated (``(None, None)``: exact model);
+    ``navigation``: the template without its key, or ``None``."""
+    k = 1 + per_run.vehicle + per_run.draw + per_run.keys
+    body = jax.vmap(lambda sc, pa, pc, nav, *runs: _one_run(sc, pa, pc, nav, opts, controller,
+                                                            *per_run.unpack(runs)),
+                    in_axes=(None, None, None, None) + (0,) * k)
+    sharded = shard_runs(body, devices, (P(), P(), P(), P()) + (P("batch"),) * k)
     return sharded._replace(fn=batch_jit(sharded.fn))
 
 
@@ -203,11 +214,13 @@ def _batch_size(initial, plant_vehicle, plant_draw=None) -> int:
 
 
 def _plan(scenario, options, initial, plant_vehicle, plant, plant_errors, chunk, devices,
-          converge_tol, controller, params, plant_draw=None) -> _Plan:
+          converge_tol, controller, params, plant_draw=None, navigation=None,
+          nav_keys=None) -> _Plan:
     """Check every input of :func:`run_batch` before tracing; choose the chunks."""
     opts = dataclasses.replace(options, save_every=None)
     n_steps = check_options(opts)
     n = _batch_size(initial, plant_vehicle, plant_draw)
+    _check_nav_keys(navigation, nav_keys, opts, n)
     if not converge_tol > 0:
         raise ValueError(f"montecarlo.converge_tol must be > 0, got {converge_tol!r}")
     batch_sc = scenario._replace(initial=initial)
@@ -231,6 +244,18 @@ def _plan(scenario, options, initial, plant_vehicle, plant, plant_errors, chunk,
                  n_chunks=-(-n // chunk))
 
 
+def _check_nav_keys(navigation, nav_keys, opts, n) -> None:
+    """``ValueError`` for a navigation without per-run keys (or keys without one), or
+    keys of another length; the navigation's own checks (naming the key)."""
+    check_navigation(navigation, opts, control_steps(opts))
+    if (navigation is None) != (nav_keys is None):
+        raise ValueError("navigation and nav_keys go together: the per-run keys of the "
+                         "sensor noise (e.g. jax.random.split(key, n))")
+    if nav_keys is not None and np.shape(jax.random.key_data(nav_keys))[0] != n:
+        raise ValueError(f"nav_keys: expected {n} keys, one per run, got "
+                         f"{np.shape(jax.random.key_data(nav_keys))[0]}")
+
+
 def _run_chunks(compiled, shared, chunk_args, todo, plan: _Plan, outs: dict, store, bar):
     """Run the chunks ``todo`` through ``compiled``, each dispatched before the previous
     one is fetched; save each to ``store`` as it arrives. Fills ``outs``; returns the
@@ -238,6 +263,7 @@ def _run_chunks(compiled, shared, chunk_args, todo, plan: _Plan, outs: dict, sto
     t0 = time.perf_counter()
     pending = compiled(*shared, *chunk_args(todo[0])) if todo else None
     for j, i in enumerate(todo):
+        check_interrupt()  # a Ctrl-C lost in a callback during the compile or a chunk
         nxt = (compiled(*shared, *chunk_args(todo[j + 1])) if j + 1 < len(todo)
                else None)  # async
         done = fetch_batch(pending)
@@ -278,7 +304,8 @@ def run_batch(scenario: Scenario, options: SimOptions, initial: State,
               plant_errors: Optional[dict] = None, chunk: Optional[int] = None,
               devices=None, progress: bool = False, converge_tol: float = 0.1,
               controller=None, params=None, store=None,
-              plant_draw: Optional[PlantDraw] = None) -> BatchResult:
+              plant_draw: Optional[PlantDraw] = None, navigation=None,
+              nav_keys=None) -> BatchResult:
     """Run the closed loop for every initial state (and plant) of a batch.
 
     ``jax.vmap`` of :func:`auvjax.simulate` with ``save_every=None`` inside ``jit``,
@@ -315,21 +342,26 @@ def run_batch(scenario: Scenario, options: SimOptions, initial: State,
             each run's own current, thrust limits and lateral thruster, substituted in the
             ``plant`` template (a :class:`auvjax.RealisticPlant`); e.g. a grid of currents,
             or :func:`auvjax.batch.sample_plant_draws` of the ``[montecarlo]`` spreads.
+        navigation: optional :class:`auvjax.navigators.Navigation` (its key ignored):
+            sensors and a navigator between the plant and the controller in every run.
+        nav_keys: with ``navigation``, ``n`` ``jax.random`` keys: run ``i``'s noise.
 
     Returns:
         A :class:`BatchResult`.
     """
     plan = _plan(scenario, options, initial, plant_vehicle, plant, plant_errors, chunk,
-                 devices, converge_tol, controller, params, plant_draw)
+                 devices, converge_tol, controller, params, plant_draw, navigation, nav_keys)
     fn, mesh = _batch_program(plan.opts, plan.controller, plan.devices,
-                              _PerRun(plant_vehicle is not None,
-                                      plant_draw is not None))  # a ShardedRuns
+                              _PerRun(plant_vehicle is not None, plant_draw is not None,
+                                      nav_keys is not None))  # a ShardedRuns
     shared = (cast(scenario._replace(initial=_ZERO_STATE), plan.dtype),
-              cast(plan.params, plan.dtype), plan.plant_ctx)
+              cast(plan.params, plan.dtype), plan.plant_ctx, _nav_template(navigation))
     if jax.process_count() == 1:
         shared = jax.device_put(shared, NamedSharding(mesh, P()))
     host_in = [jax.tree.map(lambda a: np.asarray(a, plan.dtype), t)
                for t in (initial, plant_vehicle, plant_draw) if t is not None]
+    if nav_keys is not None:
+        host_in.append(np.asarray(jax.random.key_data(nav_keys)))
 
     def chunk_args(i):
         lo = i * plan.chunk
@@ -356,23 +388,29 @@ def run_batch(scenario: Scenario, options: SimOptions, initial: State,
     return _assemble(outs, plan, converge_tol, timing, plant)
 
 
+def _nav_template(navigation):
+    """The navigation shared by a batch's runs: without its key (each run has its own)."""
+    return None if navigation is None else navigation.replace(key=None)
+
+
 @lru_cache(maxsize=8)
 def _traj_program(opts: SimOptions, controller, per_run: _PerRun):
-    def one(sc, params, pc, *runs):
-        ini, veh, draw = per_run.unpack(runs)
+    def one(sc, params, pc, nav, *runs):
+        ini, veh, draw, key = per_run.unpack(runs)
         sol = simulate(sc._replace(initial=ini), opts, plant_of_run(*pc, veh, draw),
-                       controller, params)
+                       controller, params, navigation=_navigation_of_run(nav, key))
         return sol.trajectory, sol.status
 
-    k = 1 + per_run.vehicle + per_run.draw
-    return batch_jit(jax.vmap(one, in_axes=(None, None, None) + (0,) * k))
+    k = 1 + per_run.vehicle + per_run.draw + per_run.keys
+    return batch_jit(jax.vmap(one, in_axes=(None, None, None, None) + (0,) * k))
 
 
 def batch_trajectories(scenario: Scenario, options: SimOptions, initial: State,
                        plant_vehicle: Optional[VehicleParams] = None,
                        indices: Optional[Sequence[int]] = None, save_every: int = 10, *,
                        plant=None, plant_errors: Optional[dict] = None, controller=None,
-                       params=None, plant_draw: Optional[PlantDraw] = None):
+                       params=None, plant_draw: Optional[PlantDraw] = None, navigation=None,
+                       nav_keys=None):
     """Decimated trajectories of a subset of a batch (for plots); the plant and
     controller arguments are those of :func:`run_batch`.
 
@@ -397,9 +435,12 @@ def batch_trajectories(scenario: Scenario, options: SimOptions, initial: State,
     controller = check_controller(controller)
     if params is None:
         params = controller.default_params(scenario)
+    _check_nav_keys(navigation, nav_keys, opts, n)
     fn = _traj_program(opts, controller, _PerRun(plant_vehicle is not None,
-                                                  plant_draw is not None))
-    args = (sc, cast(params, dtype), plant_ctx, take(initial))
+                                                  plant_draw is not None, nav_keys is not None))
+    args = (sc, cast(params, dtype), plant_ctx, _nav_template(navigation), take(initial))
     args += tuple(take(t) for t in (plant_vehicle, plant_draw) if t is not None)
+    if nav_keys is not None:
+        args += (jnp.asarray(np.asarray(jax.random.key_data(nav_keys))[idx]),)
     traj, status = jax.device_get(fn(*args))
     return Trajectories(traj, np.asarray(status))

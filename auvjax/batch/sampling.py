@@ -15,7 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._checks import MASSES, check_value
+from .._checks import MASSES, check_seed, check_value
 from .._errors import ConfigError
 from .._numerics import wrap_angle
 from .._options import cast, run_dtype
@@ -31,6 +31,7 @@ def _key(default, kind: str, doc: str):
     """A field of :class:`MonteCarlo` with its config kind and documentation (which
     :data:`auvjax.SCHEMA` reads: written once, here)."""
     return dataclasses.field(default=default, metadata={"kind": kind, "doc": doc})
+
 
 
 @dataclasses.dataclass(frozen=True)
@@ -148,8 +149,7 @@ class MonteCarlo:
 
         if self.n < 1:
             bad("n", "must be >= 1")
-        if self.seed < 0:
-            bad("seed", "must be >= 0")
+        check_seed("montecarlo.seed", self.seed)
         if self.chunk is not None and self.chunk < 1:
             bad("chunk", "must be >= 1 or none")
         if self.n_trajectories < 0:

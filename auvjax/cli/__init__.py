@@ -6,22 +6,30 @@ work itself is done by the public Python API.
 User mistakes (``ValueError``, including :class:`auvjax.ConfigError`) print one line
 ``auvjax: error: ...`` and exit with status 2, without a traceback; the paths the user
 names (``--out``, ``--from``, ``--config``) are checked first and their ``OSError`` or
-decoding error becomes such a line naming the path (:mod:`auvjax._userpaths`), while
-an ``OSError`` anywhere else keeps its traceback. Ctrl-C exits 130 and SIGTERM 143,
-after the command has checkpointed, with one line saying what was saved
-(:mod:`auvjax.jobs._signals`).
+decoding error becomes such a line naming the path (:mod:`auvjax._userpaths`). A
+failure of the machine during the work (out of memory, a full disk, a permission
+lost) prints one line and exits 3 (:func:`environment_failure`); any other exception
+is a bug: its traceback, then one line, exit 3 -- so 1 only ever means that a run
+diverged. Ctrl-C exits 130 and SIGTERM 143, after the command has checkpointed, with
+one line saying what was saved (:mod:`auvjax._signals`).
 """
 
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
+import os
 import sys
+import traceback
 
 from ..batch.devices import default_cpu_devices, set_cpu_devices
 from ._cache import CACHE_HELP, enable_compile_cache
 from ..config.io import load_config
-from ..jobs._signals import interrupt_message, interrupt_status, sigterm_as_interrupt
+from .._outlock import LOCK_NAME, out_lock
+from .._userpaths import prepare_out_dir
+from .._signals import (EXIT_FAILURE, check_interrupt, interrupt_message, interrupt_status,
+                       sigterm_as_interrupt)
 
 COMMANDS = ("simulate", "montecarlo", "tune", "compare", "scenarios", "controllers", "animate",
             "manoeuvre", "identify")
@@ -36,6 +44,28 @@ def add_config_args(parser: argparse.ArgumentParser, scenario: bool = True) -> N
                         help="TOML config file (repeatable; later files win)")
     parser.add_argument("--set", metavar="SECTION.KEY=VALUE", action="append", default=[],
                         dest="overrides", help="override one key, e.g. --set gains.k_u=0.5")
+
+
+def add_force_arg(parser: argparse.ArgumentParser) -> None:
+    """``--force``: take over an output directory whose lock a dead command left."""
+    parser.add_argument("--force", action="store_true",
+                        help=f"clear a stale lock DIR/{LOCK_NAME} left by a command that is "
+                        "no longer running (see `auvjax --help`)")
+
+
+def add_yes_arg(parser: argparse.ArgumentParser) -> None:
+    """``--yes``: start a job estimated at more than a day (:mod:`auvjax.jobs._cost`)."""
+    parser.add_argument("--yes", action="store_true",
+                        help="start even if the job is estimated at more than a day of "
+                        "computing (it is refused otherwise)")
+
+
+def locked_out(args, hold: bool = True):
+    """The lock of ``--out`` for the command's duration (:mod:`auvjax._outlock`): one
+    writer per directory; ``hold=False`` in processes other than 0."""
+    created = not os.path.isdir(args.out)
+    prepare_out_dir(args.out)  # a bad --out: one line, before the lock and any work
+    return out_lock(args.out, force=args.force, hold=hold, created=created)
 
 
 def config_from_args(args):
@@ -100,13 +130,42 @@ def main(argv=None) -> int:
     try:
         enable_compile_cache()  # before the first compilation (see auvjax/cli/_cache.py)
         with sigterm_as_interrupt():  # SIGTERM stops the command as Ctrl-C does
-            return int(args.func(args) or 0)
+            status = int(args.func(args) or 0)
+            check_interrupt()  # a Ctrl-C that a callback discarded is still honoured
+            return status
     except ValueError as exc:
         print(f"auvjax: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt as exc:
         print(interrupt_message(exc), file=sys.stderr)
         return interrupt_status(exc)
+    except Exception as exc:  # noqa: BLE001 - sorted below; a bug keeps its traceback
+        line = environment_failure(exc)
+        if line is None:
+            traceback.print_exc()
+            line = "internal error (a bug: the traceback above says where)"
+        print(f"auvjax: error: {line}", file=sys.stderr)
+        return EXIT_FAILURE
+
+
+#: ``errno`` values of an ``OSError`` that the machine, not the program, caused.
+_ENVIRONMENT_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EACCES, errno.EPERM, errno.EROFS,
+                       errno.EIO, errno.EMFILE, errno.ENFILE, errno.ENOMEM}
+
+
+def environment_failure(exc: BaseException):
+    """One line for a failure of the machine (out of memory, a full disk, no
+    permission, ...), or ``None`` for anything else (a bug, which keeps its traceback).
+    Outputs are written atomically (:mod:`auvjax.outputs`): none is left half-written."""
+    if isinstance(exc, MemoryError) or (isinstance(exc, RuntimeError)
+                                        and "RESOURCE_EXHAUSTED" in str(exc)):
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else "MemoryError"
+        return (f"out of memory ({first[:160]}); ask for less: a shorter sim.horizon, a "
+                "larger sim.dt or sim.save_every, a smaller --n or --chunk")
+    if isinstance(exc, OSError) and exc.errno in _ENVIRONMENT_ERRNOS:
+        where = f": {exc.filename}" if exc.filename else ""
+        return f"{exc.strerror or exc}{where} (no output file is left half-written)"
+    return None
 
 
 if __name__ == "__main__":  # pragma: no cover

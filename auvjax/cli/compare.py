@@ -9,7 +9,7 @@ import argparse
 from ..config import controllers_from_config
 from ..config.registry import controller_names
 from ..jobs import compare_job
-from . import add_config_args, config_from_args
+from . import add_config_args, add_force_arg, add_yes_arg, config_from_args, locked_out
 
 __all__ = ["register"]
 
@@ -19,8 +19,9 @@ def _main(args) -> int:
     names = args.controllers if args.controllers is not None else cfg["compare"]["controllers"]
     controllers = (controllers_from_config(cfg, names)
                    if names or args.controllers is not None else None)
-    compare_job(cfg, args.out, figures=not args.no_figures, name=args.scenario,
-                controllers=controllers)
+    with locked_out(args):
+        compare_job(cfg, args.out, figures=not args.no_figures, name=args.scenario,
+                    controllers=controllers, yes=args.yes, progress=not args.no_progress)
     return 0
 
 
@@ -46,4 +47,7 @@ def register(subparsers) -> None:
                    "([controller] type) runs with its [controller] keys, the others with "
                    "their defaults")
     p.add_argument("--no-figures", action="store_true", help="do not write the figures")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_force_arg(p)
+    add_yes_arg(p)
     p.set_defaults(func=_main)

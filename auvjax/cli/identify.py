@@ -7,7 +7,7 @@ import textwrap
 
 from ..ident import DEFAULT_FREE, DEFAULT_SEGMENT
 from ..jobs import identify_job
-from . import add_config_args, config_from_args
+from . import add_config_args, add_force_arg, config_from_args, locked_out
 from .manoeuvre import parse_pairs
 
 __all__ = ["register"]
@@ -15,10 +15,11 @@ __all__ = ["register"]
 
 def _main(args) -> int:
     cfg = config_from_args(args)
-    return identify_job(cfg, args.logs, args.free, args.out,
-                        sigma=parse_pairs(args.sigma, "--sigma"), segment=args.segment,
-                        n_sub=args.n_sub, max_steps=args.max_steps,
-                        progress=not args.no_progress, figures=not args.no_figures)
+    with locked_out(args):
+        return identify_job(cfg, args.logs, args.free, args.out,
+                            sigma=parse_pairs(args.sigma, "--sigma"), segment=args.segment,
+                            n_sub=args.n_sub, max_steps=args.max_steps,
+                            progress=not args.no_progress, figures=not args.no_figures)
 
 
 def register(subparsers) -> None:
@@ -47,4 +48,5 @@ def register(subparsers) -> None:
     p.add_argument("--no-figures", action="store_true", help="do not write figures/")
     p.add_argument("--out", metavar="DIR", default="out/identify",
                    help="output directory (default: out/identify)")
+    add_force_arg(p)
     p.set_defaults(func=_main)

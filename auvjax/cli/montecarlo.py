@@ -8,9 +8,11 @@ import sys
 
 from ..jobs import montecarlo_job
 from .._userpaths import prepare_out_dir
-from ..jobs._signals import note_saved
+from .._signals import note_saved
 from ._distributed import add_distributed_args, apply_distributed
-from . import add_config_args, add_cpu_devices_arg, apply_cpu_devices, config_from_args
+from ..batch import is_writer
+from . import (add_config_args, add_cpu_devices_arg, add_force_arg, apply_cpu_devices,
+               add_yes_arg, config_from_args, locked_out)
 
 __all__ = ["register"]
 
@@ -53,6 +55,8 @@ def register(subparsers) -> None:
     p.add_argument("--resume", action="store_true",
                    help="continue a killed batch from DIR/chunks/ (same settings; the "
                    "result equals an uninterrupted run)")
+    add_force_arg(p)
+    add_yes_arg(p)
     p.set_defaults(func=_main)
 
 
@@ -62,9 +66,10 @@ def _main(args) -> int:
     out = prepare_out_dir(args.out)  # a bad --out: one line, before any work
     cfg = config_from_args(args)
     try:
-        montecarlo_job(cfg, out, n=args.n, seed=args.seed, chunk=args.chunk,
-                       precision=args.precision, figures=not args.no_figures,
-                       progress=not args.no_progress, resume=args.resume)
+        with locked_out(args, hold=is_writer()):
+            montecarlo_job(cfg, out, n=args.n, seed=args.seed, chunk=args.chunk,
+                           precision=args.precision, figures=not args.no_figures,
+                           progress=not args.no_progress, resume=args.resume, yes=args.yes)
     except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM: the completed chunks stay
         k = len(list((out / "chunks").glob("chunk-*.npz")))
         if k:

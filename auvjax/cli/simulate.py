@@ -9,14 +9,15 @@ import textwrap
 
 from ..config import describe_schema
 from ..jobs import simulate_job
-from . import add_config_args, config_from_args
+from . import add_config_args, add_force_arg, add_yes_arg, config_from_args, locked_out
 
 __all__ = ["register"]
 
 
 def _main(args) -> int:
     cfg = config_from_args(args)  # ConfigError (ValueError) -> exit 2 in main
-    return simulate_job(cfg, args.out, figures=not args.no_figures)
+    with locked_out(args):
+        return simulate_job(cfg, args.out, figures=not args.no_figures, yes=args.yes)
 
 
 def register(subparsers) -> None:
@@ -37,4 +38,6 @@ def register(subparsers) -> None:
     p.add_argument("--out", metavar="DIR", default="out/simulate",
                    help="output directory (default: out/simulate)")
     p.add_argument("--no-figures", action="store_true", help="do not write figures/*.png")
+    add_force_arg(p)
+    add_yes_arg(p)
     p.set_defaults(func=_main)

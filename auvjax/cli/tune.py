@@ -9,9 +9,11 @@ from __future__ import annotations
 import os
 
 from .._userpaths import prepare_out_dir
-from ..jobs._signals import note_saved
+from .._signals import note_saved
 from ._distributed import add_distributed_args, apply_distributed
-from . import add_config_args, add_cpu_devices_arg, apply_cpu_devices, config_from_args
+from ..batch import is_writer
+from . import (add_config_args, add_cpu_devices_arg, add_force_arg, apply_cpu_devices,
+               add_yes_arg, config_from_args, locked_out)
 
 __all__ = ["register"]
 
@@ -44,6 +46,8 @@ def register(subparsers) -> None:
     p.add_argument("--no-figures", action="store_true", help="do not write figures/")
     add_cpu_devices_arg(p, "each batch")
     add_distributed_args(p)
+    add_force_arg(p)
+    add_yes_arg(p)
 
     def func(args):
         apply_cpu_devices(args)  # before JAX starts: a batch is split over the devices
@@ -53,7 +57,8 @@ def register(subparsers) -> None:
         from tuning import run_command  # the optional tuning package, loaded on use
 
         try:
-            return run_command(cfg, args)
+            with locked_out(args, hold=is_writer()):
+                return run_command(cfg, args)
         except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM: tune() checkpointed
             ckpt = os.path.join(args.out, "checkpoint")
             if os.path.isfile(os.path.join(ckpt, "state.npz")):

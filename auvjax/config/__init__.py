@@ -5,6 +5,8 @@ from .build import ConfiguredController as ConfiguredController
 from .build import build_controller as build_controller
 from .build import build_path as build_path
 from .build import controllers_from_config as controllers_from_config
+from .build import navigation_from_config as navigation_from_config
+from .build import navigation_from_sections as navigation_from_sections
 from .build import plant_errors as plant_errors
 from .build import plant_from_config as plant_from_config
 from .io import Config as Config

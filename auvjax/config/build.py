@@ -8,20 +8,26 @@ import math
 import warnings
 from typing import Any, NamedTuple
 
+import jax
+
 from .._checks import check_scenario
 from .._errors import ConfigError
-from .._options import SimOptions, check_options
+from .._navloop import check_navigation
+from .._options import SimOptions, check_options, control_steps
 from .._path import Circle, Line, Polynomial, Waypoints, eta_from_s
 from .._scenario import Scenario
 from .._state import State
 from .._vehicle import TABLE1, VehicleParams
 from ..controllers.base import Controller
+from ..navigators import EKF, EKFParams, Navigation
+from ..sensors import CHANNELS, Sensor, SensorSuite, check_suite
 from ..plants.realistic import Current, LateralThruster, RealisticPlant, perturb_vehicle
 from .registry import CONTROLLERS, controller_spec
 from .schema import SCHEMA
 
 __all__ = ["ConfiguredController", "build_path", "build_scenario", "build_controller",
-           "controllers_from_config", "plant_from_config", "plant_errors"]
+           "controllers_from_config", "plant_from_config", "plant_errors",
+           "navigation_from_sections", "navigation_from_config"]
 
 INF = math.inf
 
@@ -164,3 +170,47 @@ def plant_from_config(cfg):
     )
     plant.check(dt=cfg.sim.dt)
     return plant
+
+
+def navigation_from_sections(sections: dict, scenario: Scenario, sim: SimOptions, key=None,
+                             check_only: bool = False):
+    """The :class:`auvjax.navigators.Navigation` of validated ``[sensors]`` and
+    ``[navigation]`` sections, or ``None`` for ``navigation.type = "perfect"`` (the
+    controller reads the true state). ``key``: the run's key (default
+    ``jax.random.key(navigation.seed)``; ``check_only``: no key, which would start JAX's
+    backend). :class:`auvjax.ConfigError` naming the key for a bad value, before
+    anything is traced (:func:`auvjax._navloop.check_navigation`)."""
+    nav_sec, sen = sections["navigation"], sections["sensors"]
+    ideal = sen["suite"] == "ideal"
+    channels = {}
+    for ch in CHANNELS:
+        rate = sen[f"{ch}_rate"]
+        if rate == 0:
+            continue
+        vals = {f: 0.0 if ideal else sen[f"{ch}_{f}"]
+                for f in ("sigma", "bias", "bias_sigma", "bias_walk", "dropout")}
+        channels[ch] = Sensor(rate=rate, delay=sen["fix_delay"] if ch == "fix" else 0.0, **vals)
+    suite = SensorSuite(**channels)
+    if nav_sec["type"] == "perfect":  # the [sensors] values are checked all the same
+        try:
+            check_suite(suite, sim.control_rate, sim.dt)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
+        return None
+    navigator = EKF(**{f: nav_sec[f] for f in ("estimate_current", "estimate_bias")})
+    params = EKFParams(vehicle=scenario.vehicle,
+                       **{f: nav_sec[f] for f in EKFParams._fields[1:]})
+    navigation = Navigation(navigator=navigator, sensors=suite, params=params,
+                            key=key if key is not None or check_only
+                            else jax.random.key(nav_sec["seed"]),
+                            initial_scale=1.0 if nav_sec["initial"] == "sampled" else 0.0)
+    try:
+        check_navigation(navigation, sim, control_steps(sim))
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+    return navigation
+
+
+def navigation_from_config(cfg, key=None):
+    """:func:`navigation_from_sections` of a :class:`auvjax.Config`."""
+    return navigation_from_sections(cfg.sections, cfg.scenario, cfg.sim, key)

@@ -16,7 +16,7 @@ from typing import Any, Iterable
 
 from .._errors import ConfigError
 from .._checks import check_value
-from .build import build_controller, build_scenario
+from .build import build_controller, build_scenario, navigation_from_sections
 from .registry import CONTROLLERS, check_controller_section
 from .scenarios import scenario_file
 from .schema import PATH_KEYS, SCHEMA, toml_value
@@ -142,6 +142,7 @@ def load_config(files: Iterable = (), overrides: Iterable[str] = (), doc: dict |
     scenario, sim = build_scenario(sections)
     # the controller's own bounds on its parameters, before anything is traced
     controller, params = build_controller(sections, scenario, sim=sim)
+    navigation_from_sections(sections, scenario, sim, check_only=True)  # [sensors], [navigation]
     given_keys = frozenset(f"{sec}.{key}" for sec, table in given.items() for key in table)
     return Config(sections=sections, scenario=scenario, sim=sim, controller=controller,
                   params=params, given=given_keys)

@@ -8,6 +8,7 @@ default is written once.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any, Iterable
 
 from .._options import SimOptions
@@ -17,6 +18,8 @@ from .._vehicle import TABLE1, VehicleParams
 from ..batch.sampling import MonteCarlo
 from ..controllers.paper import (DERIVATIVES, MODES, Gains, PaperController, Reference,
                                  Transition)
+from ..navigators import EKF, NAVIGATORS, EKFParams, Navigation
+from ..sensors import CHANNELS, SUITES, TYPICAL
 from ..plants.realistic import Current, LateralThruster
 from .registry import DEFAULT_CONTROLLER, controller_keys, controller_names
 
@@ -215,6 +218,63 @@ SCHEMA: dict[str, dict[str, tuple[Any, str, str]]] = {
                              "transition f(u) on [u1, u2] (with u1 and u2) instead of (29)"),
         "shape_knots": (8, "int", "transition_shape = spline: its knots, >= 2"),
     },
+}
+
+def _sensor_keys() -> dict:
+    """``[sensors]``: ``<channel>_<field>`` for every channel of
+    :data:`auvjax.sensors.CHANNELS`, the defaults the typical suite's."""
+    out = {"suite": ("typical", "choice:" + "|".join(SUITES), "typical: the keys below "
+                     "(defaults: the datasheet suite sensors-typical, docs/navigation.md); "
+                     "ideal: their rates, every noise, bias and dropout 0")}
+    for ch, (_, unit, measures) in CHANNELS.items():
+        s = getattr(TYPICAL, ch)
+        what = ", ".join(measures)
+        out[f"{ch}_rate"] = (s.rate, "float", f"{ch} ({what}): sampling rate [Hz], <= 1/sim.dt; "
+                             "0 = no such sensor; slower than the control rate: "
+                             "sim.control_rate / rate a whole number")
+        out[f"{ch}_sigma"] = (s.sigma, "float", f"{ch}: white-noise standard deviation [{unit}], >= 0")
+        out[f"{ch}_bias"] = (s.bias, "float", f"{ch}: mean of its constant bias [{unit}] (known "
+                             "to the filter)")
+        out[f"{ch}_bias_sigma"] = (s.bias_sigma, "float", f"{ch}: standard deviation of the "
+                                   f"run's constant bias about the mean [{unit}], >= 0")
+        out[f"{ch}_bias_walk"] = (s.bias_walk, "float", f"{ch}: random walk of the bias "
+                                  f"[{unit}/sqrt(s)], >= 0")
+        out[f"{ch}_dropout"] = (s.dropout, "float", f"{ch}: probability that a sample is "
+                                "lost, in [0, 1]")
+    out["fix_delay"] = (TYPICAL.fix.delay, "float", "fix: age of a fix when it arrives [s], "
+                        ">= 0, a whole number of control periods 1/sim.control_rate")
+    return out
+
+
+_EKF, _NAV_FIELDS = EKF(), {f.name: f.default for f in dataclasses.fields(Navigation)
+                             if f.default is not dataclasses.MISSING}
+
+# Navigation in the loop (auvjax/navigators, auvjax/sensors, docs/navigation.md):
+# the sensors and the navigator whose estimate the controller receives.
+SCHEMA["sensors"] = _sensor_keys()
+SCHEMA["navigation"] = {
+    "type": ("perfect", "choice:" + "|".join(NAVIGATORS), "perfect: the controller reads the "
+             "true state; ekf: the multi-rate EKF on the [sensors] (needs sim.control_rate > 0)"),
+    "seed": (0, "int", "noise seed: simulate uses jax.random.key(seed); montecarlo run i "
+             "fold_in(key(seed), i)"),
+    "initial": ("perfect" if _NAV_FIELDS["initial_scale"] == 0 else "sampled",
+                "choice:perfect|sampled", "initial estimate: the true start, or the true start "
+                "plus an error drawn from the filter's prior (p0_*)"),
+    "estimate_current": (_EKF.estimate_current, "bool", "ekf: estimate a constant current "
+                         "(V_x, V_y) [m/s]"),
+    "estimate_bias": (_EKF.estimate_bias, "bool", "ekf: estimate the heading, gyro and DVL biases"),
+    **_from_defaults(EKFParams, {f: line for f, line in (
+        ("q_xy", "ekf: position random walk [m/sqrt(s)], >= 0"),
+        ("q_psi", "ekf: heading random walk [rad/sqrt(s)], >= 0"),
+        ("q_uv", "ekf: white acceleration noise of u, v [m/s/sqrt(s)], >= 0"),
+        ("q_r", "ekf: white angular-acceleration noise of r [rad/s/sqrt(s)], >= 0"),
+        ("q_current", "ekf: random walk of the current [m/s/sqrt(s)], >= 0"),
+        ("p0_xy", "ekf: prior standard deviation of x, y [m], > 0"),
+        ("p0_psi", "ekf: prior standard deviation of psi [rad], > 0"),
+        ("p0_uv", "ekf: prior standard deviation of u, v [m/s], > 0"),
+        ("p0_r", "ekf: prior standard deviation of r [rad/s], > 0"),
+        ("p0_current", "ekf: prior standard deviation of each current component [m/s], > 0"),
+    )}),
 }
 
 PATH_KEYS = {

@@ -37,6 +37,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._checks import check_seed
 from .._errors import ConfigError
 from .._state import State
 from ..plants.base import check_is_plant
@@ -78,6 +79,7 @@ def _check(m: Manoeuvre) -> int:
         v = getattr(m, k)
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
             raise ConfigError(f"manoeuvre.{k} must be > 0 [s], got {v!r}")
+    check_seed("manoeuvre.seed", m.seed)
     if not (isinstance(m.n_sub, int) and m.n_sub >= 1):
         raise ConfigError(f"manoeuvre.n_sub must be an integer >= 1, got {m.n_sub!r}")
     for k in ("u0", "tau_u", "tau_v", "tau_r"):

@@ -5,12 +5,19 @@ only parses arguments and calls one). ``tune`` is the ``tuning`` package's
 
 from ._animate import animate_job as animate_job
 from ._compare import compare_job as compare_job
+from ._cost import Cost as Cost
+from ._cost import check_cost as check_cost
+from ._cost import tune_cost as tune_cost
 from ._identify import identify_job as identify_job
 from ._identify import manoeuvre_job as manoeuvre_job
 from ._montecarlo import montecarlo_job as montecarlo_job
 from ._simulate import simulate_job as simulate_job
 from ._montecarlo import batch_precision as batch_precision
-from ._signals import EXIT_INTERRUPTED as EXIT_INTERRUPTED
-from ._signals import EXIT_TERMINATED as EXIT_TERMINATED
-from ._signals import Interrupted as Interrupted
-from ._signals import sigterm_as_interrupt as sigterm_as_interrupt
+from .._signals import EXIT_FAILURE as EXIT_FAILURE
+from .._signals import EXIT_INTERRUPTED as EXIT_INTERRUPTED
+from .._signals import EXIT_TERMINATED as EXIT_TERMINATED
+from .._signals import Interrupted as Interrupted
+from .._signals import check_interrupt as check_interrupt
+from .._signals import interrupt_message as interrupt_message
+from .._signals import interrupt_status as interrupt_status
+from .._signals import sigterm_as_interrupt as sigterm_as_interrupt

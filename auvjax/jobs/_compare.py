@@ -34,17 +34,20 @@ import warnings
 
 import jax
 import numpy as np
+from tqdm.auto import tqdm
 
 from .._errors import ConfigError
 from .._simulate import simulate
 from ..plants.nominal import NominalPlant
-from ..config import (SCHEMA, ConfiguredController, plant_from_config, resolved_sections,
-                      to_toml)
+from ..config import (SCHEMA, ConfiguredController, navigation_from_config, plant_from_config,
+                      resolved_sections, to_toml)
 from ..config.registry import DEFAULT_CONTROLLER, controller_names, controller_spec
 from ..plots.compare import write_compare_figures
 from ..reports import COMPARE_MODES, compare_metrics, markdown_table, tail_window
 from .._userpaths import prepare_out_dir
 from ..outputs import write_json, write_text
+from .._signals import check_interrupt
+from ._cost import check_cost, simulate_cost
 
 __all__ = ["compare_job"]
 
@@ -69,14 +72,17 @@ def _modes_of(cfg, modes) -> dict:
 
 
 def compare_job(cfg, outdir=None, figures: bool = True, modes=COMPARE_MODES, echo=print,
-                name: str | None = None, controllers: dict | None = None) -> dict:
+                name: str | None = None, controllers: dict | None = None,
+                yes: bool = False, progress: bool = False) -> dict:
     """Run the configured controller in the paper's ``modes`` (or ``controllers``,
     ``{name: ConfiguredController}``, e.g. :func:`auvjax.controllers_from_config`) on
     the scenario and plant of ``cfg``; write the outputs if ``outdir``. Without
     ``controllers``, the configured controller must have the paper's modes (``paper``,
     ``paper-current``; another is refused: name the controllers).
 
-    Returns ``{mode or name: metrics}`` (:func:`auvjax.compare_metrics`).
+    ``progress``: a bar over the runs; ``yes``: start a comparison estimated at more
+    than a day (:func:`auvjax.jobs.check_cost`). Returns ``{mode or name: metrics}``
+    (:func:`auvjax.compare_metrics`).
     """
     if outdir is not None:
         outdir = prepare_out_dir(outdir)  # a bad --out: refused before the runs
@@ -90,11 +96,17 @@ def compare_job(cfg, outdir=None, figures: bool = True, modes=COMPARE_MODES, ech
     if se is None:  # the comparison needs samples: the largest divisor of n up to 10
         se = max(d for d in range(1, 11) if n % d == 0)
     results, trajs = {}, {}
+    opts = dataclasses.replace(cfg.sim, save_every=se)
+    first = next(iter(runs.values()))
+    check_cost(simulate_cost(cfg.scenario, opts, plant, *first, runs=len(runs)), outdir,
+               yes=yes, echo=echo, command="compare")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        opts = dataclasses.replace(cfg.sim, save_every=se)
-        for mode, (controller, params) in runs.items():
-            sol = jax.block_until_ready(simulate(cfg.scenario, opts, plant, controller, params))
+        for mode, (controller, params) in tqdm(runs.items(), desc="compare", unit="run",
+                                               disable=not progress, leave=False):
+            sol = jax.block_until_ready(simulate(cfg.scenario, opts, plant, controller, params,
+                                                 navigation=navigation_from_config(cfg)))
+            check_interrupt()
             results[mode] = compare_metrics(
                 sol, cfg.sim.horizon, params,
                 plant if plant is not None else NominalPlant(cfg.scenario.vehicle))

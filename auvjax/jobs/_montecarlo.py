@@ -32,10 +32,13 @@ from .._errors import ConfigError
 from ..batch import (ChunkStore, MonteCarlo, batch_trajectories, check_plant_spreads,
                      is_writer, run_batch, run_dtype, sample_plant_draws, sample_runs,
                      summarize_batch)
-from ..config import plant_errors, plant_from_config, resolved_sections, to_toml
+from ..config import (navigation_from_config, plant_errors, plant_from_config,
+                      resolved_sections, to_toml)
+from ..navigators import run_keys
 from ..plants import perturb_vehicle
 from ..plots.montecarlo import plot_metric_cdfs, plot_spaghetti, plot_starts
 from ._common import save_every_for
+from ._cost import batch_cost, check_cost
 from .._userpaths import prepare_out_dir
 from ..outputs import save_npz, write_json, write_text
 
@@ -63,7 +66,8 @@ def batch_precision(cfg, precision=None) -> str:
 
 def montecarlo_job(cfg, outdir, *, n=None, seed=None, chunk=None, precision=None,
                    figures: bool = True, progress: bool = True, echo=print,
-                   controller=None, params=None, resume: bool = False) -> dict:
+                   controller=None, params=None, resume: bool = False,
+                   yes: bool = False) -> dict:
     """Run the ``[montecarlo]`` batch of ``cfg`` and write ``runs.npz``,
     ``summary.json``, ``config.toml`` and ``figures/`` to ``outdir``.
 
@@ -78,7 +82,8 @@ def montecarlo_job(cfg, outdir, *, n=None, seed=None, chunk=None, precision=None
     (:class:`auvjax.batch.ChunkStore`, removed when the outputs are written);
     ``resume=True`` continues a killed batch from them, with the same results as an
     uninterrupted run (a different configuration, seed, n, chunk or precision is
-    refused).
+    refused). A batch that cannot fit in memory or on disk is refused, one estimated
+    at more than a day needs ``yes`` (:func:`auvjax.jobs.check_cost`), before any work.
     """
     t_start = time.perf_counter()
     out = prepare_out_dir(outdir)  # before any work
@@ -87,6 +92,8 @@ def montecarlo_job(cfg, outdir, *, n=None, seed=None, chunk=None, precision=None
     mc.check_vehicle(cfg.scenario.vehicle)
     precision = batch_precision(cfg, precision)
     opts = dataclasses.replace(cfg.sim, precision=precision, save_every=None)
+    check_cost(batch_cost(mc.n, opts, precision), out, yes=yes, echo=echo,
+               command="montecarlo")
     fingerprint = {"config": {k: v for k, v in cfg.sections.items() if k != "montecarlo"},
                    "montecarlo": mc.section(), "precision": precision}
     if controller is not None:
@@ -108,7 +115,8 @@ def montecarlo_job(cfg, outdir, *, n=None, seed=None, chunk=None, precision=None
     perturbed = mc.perturbs_vehicle
     runs = _Runs(initial=initial, plant_vehicle=vehicle if perturbed else None,
                  kw=dict(plant=template, plant_errors=errors if perturbed else None,
-                         controller=controller, params=params, plant_draw=draws))
+                         controller=controller, params=params, plant_draw=draws,
+                         **_navigation_kw(cfg, mc.n)))
     batch = run_batch(cfg.scenario, opts, runs.initial, runs.plant_vehicle, chunk=mc.chunk,
                       progress=progress, store=store, converge_tol=mc.converge_tol, **runs.kw)
     if template is not None:  # record the Table 1 each run's plant actually had
@@ -141,6 +149,15 @@ def montecarlo_job(cfg, outdir, *, n=None, seed=None, chunk=None, precision=None
           f"device(s), compile {summary['compile_s']:.1f} s, wall {summary['wall_s']:.1f} s "
           f"-> {out}")
     return summary
+
+
+def _navigation_kw(cfg, n: int) -> dict:
+    """``run_batch``'s navigation arguments: the ``[navigation]`` (none for ``perfect``)
+    and each run's noise key, ``fold_in(key(navigation.seed), i)``."""
+    navigation = navigation_from_config(cfg)
+    if navigation is None:
+        return {}
+    return dict(navigation=navigation, nav_keys=run_keys(cfg["navigation"]["seed"], n))
 
 
 class _Runs(NamedTuple):

@@ -34,12 +34,16 @@ import numpy as np
 
 from .._simulate import simulate
 from ..plants.nominal import NominalPlant
-from ..config import plant_from_config, to_toml
+from ..config import navigation_from_config, plant_from_config, to_toml
+from ..navigators import record_arrays
+from ..plots.navigation import plot_navigation_error
 from ..plots.paper import write_paper_figures
 from ..reports import summarize_run
 from ._common import samples, trajectory_arrays
+from ._cost import check_cost, simulate_cost
 from .._userpaths import prepare_out_dir
 from ..outputs import save_npz, write_json, write_text
+from .._signals import check_interrupt
 
 __all__ = ["simulate_job"]
 
@@ -99,22 +103,29 @@ class _CompileTimer:
         return False
 
 
-def simulate_job(cfg, outdir, figures: bool = True, echo=print) -> int:
+def simulate_job(cfg, outdir, figures: bool = True, echo=print, yes: bool = False) -> int:
     """Simulate a :class:`auvjax.Config` and write the outputs to ``outdir``.
 
-    Returns the exit status: 0 ok, 1 diverged.
+    Returns the exit status: 0 ok, 1 diverged. A run that cannot fit in memory or on
+    disk is refused, one estimated at more than a day needs ``yes``
+    (:func:`auvjax.jobs.check_cost`), before anything is compiled.
     """
     if cfg.sim.precision == "float64" and not jax.config.jax_enable_x64:
         jax.config.update("jax_enable_x64", True)  # main() does this already
     outdir = prepare_out_dir(outdir)  # a bad --out: refused before the run
     plant = plant_from_config(cfg)
+    navigation = navigation_from_config(cfg)  # None: the controller reads the true state
+    check_cost(simulate_cost(cfg.scenario, cfg.sim, plant, cfg.controller, cfg.params), outdir,
+               yes=yes, echo=echo, command="simulate")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         t0 = time.perf_counter()
         with _CompileTimer() as ct:
-            sol = simulate(cfg.scenario, cfg.sim, plant, cfg.controller, cfg.params)
+            sol = simulate(cfg.scenario, cfg.sim, plant, cfg.controller, cfg.params,
+                           navigation=navigation)
             sol = jax.block_until_ready(sol)
         wall = time.perf_counter() - t0
+    check_interrupt()  # a Ctrl-C discarded while the run compiled: nothing written
     for w in caught:
         print(f"auvjax: warning: {w.message}", file=sys.stderr)
 
@@ -129,7 +140,8 @@ def simulate_job(cfg, outdir, figures: bool = True, echo=print) -> int:
     written = []
     if sol.trajectory is not None:
         arrays = trajectory_arrays(sol.trajectory)
-        save_npz(outdir / "trajectory.npz", arrays)
+        nav_arrays = {} if sol.navigation is None else record_arrays(sol.navigation)
+        save_npz(outdir / "trajectory.npz", {**arrays, **nav_arrays})
         written.append("trajectory.npz")
     write_json(outdir / "summary.json", summary, allow_nan=False)
     write_text(outdir / "config.toml", to_toml(cfg.sections))
@@ -137,6 +149,8 @@ def simulate_job(cfg, outdir, figures: bool = True, echo=print) -> int:
     if figures and sol.trajectory is not None:
         traj = samples(arrays)
         write_paper_figures(traj, cfg.scenario, cfg.params, outdir / "figures", summary)
+        if nav_arrays:
+            plot_navigation_error(nav_arrays, outdir / "figures" / "navigation_error.png")
         written.append("figures/")
     elif figures:
         echo("no trajectory saved (sim.save_every = none): no trajectory.npz, no figures")

@@ -2,14 +2,23 @@
 
 A batch scheduler, ``timeout`` or ``kill`` send SIGTERM; a terminal sends SIGINT
 (Ctrl-C). Inside :func:`sigterm_as_interrupt` (the command line runs every command in
-it) SIGTERM raises :class:`Interrupted`, a ``KeyboardInterrupt``, where the program is,
+it) both raise :class:`Interrupted`, a ``KeyboardInterrupt``, where the program is,
 so the code that checkpoints on Ctrl-C (``except KeyboardInterrupt``) checkpoints on
-SIGTERM too. A second SIGTERM while that runs is ignored; SIGKILL cannot be caught,
+SIGTERM too. A second signal while that runs is ignored; SIGKILL cannot be caught,
 and loses what was not yet checkpointed.
 
-Exit statuses of ``auvjax``: 0 done, 1 a ``simulate`` run diverged, 2 bad input,
-:data:`EXIT_INTERRUPTED` (130 = 128 + SIGINT) after Ctrl-C and
-:data:`EXIT_TERMINATED` (143 = 128 + SIGTERM) after SIGTERM, the shell's conventions.
+A signal that lands while Python runs a callback whose exceptions are discarded
+(JAX's garbage-collection callback during a compilation: "Exception ignored in
+_xla_gc_callback") would be lost; the handler therefore also records it, and
+:func:`check_interrupt`, called by the long loops between steps (the batch's chunks,
+the tuner's steps), raises it again. Ctrl-C is honoured at any moment, compilation
+included: at the latest when the compilation returns.
+
+Exit statuses of ``auvjax``: 0 done, 1 a ``simulate`` run diverged (outputs
+written), 2 bad input, :data:`EXIT_FAILURE` (3) an internal or environment failure
+(out of memory, disk full, no permission), :data:`EXIT_INTERRUPTED` (130 = 128 +
+SIGINT) after Ctrl-C and :data:`EXIT_TERMINATED` (143 = 128 + SIGTERM) after SIGTERM,
+the shell's conventions.
 """
 
 from __future__ import annotations
@@ -18,8 +27,12 @@ import contextlib
 import signal
 import threading
 
-__all__ = ["EXIT_INTERRUPTED", "EXIT_TERMINATED", "Interrupted", "sigterm_as_interrupt",
-           "interrupt_status", "interrupt_message", "note_saved"]
+__all__ = ["EXIT_FAILURE", "EXIT_INTERRUPTED", "EXIT_TERMINATED", "Interrupted",
+           "sigterm_as_interrupt", "check_interrupt", "interrupt_status", "interrupt_message",
+           "note_saved"]
+
+#: Exit status of an internal or environment failure (out of memory, disk full, ...).
+EXIT_FAILURE = 3
 
 #: Exit status after Ctrl-C (SIGINT): 128 + 2.
 EXIT_INTERRUPTED = 128 + int(signal.SIGINT)
@@ -36,23 +49,38 @@ class Interrupted(KeyboardInterrupt):
         self.signum = int(signum)
 
 
+#: Signals received and not yet handled (see the module docstring).
+_PENDING: list = []
+
+
 def _raise(signum, _frame):
     signal.signal(signum, signal.SIG_IGN)  # a second one while checkpointing is ignored
+    _PENDING.append(int(signum))
     raise Interrupted(signum)
+
+
+def check_interrupt() -> None:
+    """Raise the :class:`Interrupted` of a signal whose exception was discarded (see
+    the module docstring); nothing if none is pending."""
+    if _PENDING:
+        raise Interrupted(_PENDING[0])
 
 
 @contextlib.contextmanager
 def sigterm_as_interrupt():
-    """While active, SIGTERM raises :class:`Interrupted` (main thread only; elsewhere
-    a no-op). The previous handler is restored on exit."""
+    """While active, SIGTERM and SIGINT raise :class:`Interrupted` (and are recorded for
+    :func:`check_interrupt`); main thread only, elsewhere a no-op. The previous
+    handlers are restored and the record cleared on exit."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    old = signal.signal(signal.SIGTERM, _raise)
+    old = {s: signal.signal(s, _raise) for s in (signal.SIGTERM, signal.SIGINT)}
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, old)
+        for s, h in old.items():
+            signal.signal(s, h)
+        _PENDING.clear()
 
 
 def note_saved(exc: BaseException, text: str) -> None:

@@ -1,0 +1,197 @@
+"""Navigation in the loop (auvjax.sensors, auvjax.navigators, auvjax._navloop).
+
+* Every noise zero and a perfect initial estimate: the EKF's run is the perfect-state
+  run at the same control rate, to 1e-9 (float64).
+* Consistency: over 100 seeds of the typical suite, the average NEES of the six vehicle
+  states lies in its two-sided 95 % chi-square band at >= 90 % of the control instants,
+  in the world the filter assumes (the nominal vehicle, a constant current drawn from
+  its prior, the initial error drawn from its prior, no process noise).
+* A run is a function of its key: the same key, the same run; vmapped keys, the runs
+  of a loop over them.
+* The gradient of a cost through sensors, filter and controller (a gain and a filter
+  noise level) matches central finite differences.
+* Bad input is refused in one line naming the key, before tracing.
+
+Few programs: one unbatched EKF run (6 s, 20 Hz control, saved every control period)
+shared by the zero-noise, reproducibility and finite-difference checks; its vmap over
+100 seeds; its forward-mode derivative; the perfect-state run.
+"""
+
+import contextlib
+import io
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy.stats import chi2
+
+import auvjax as aj
+from auvjax.cli import main
+
+SC = aj.paper_scenario()
+OPTS = aj.SimOptions(horizon=6.0, dt=0.01, save_every=5, precision="float64",
+                     control_rate=20.0)
+EKF = aj.navigators.EKF()
+N_SEEDS = 100
+#: the filter's model is the truth's: no process noise beyond the bias walks
+EXACT = EKF.default_params(SC)._replace(q_xy=0.0, q_psi=0.0, q_uv=0.0, q_r=0.0, q_current=0.0)
+STATES = ("x", "y", "psi", "u", "v", "r", "s", "eta")
+
+
+def _plant(current):
+    """The nominal vehicle in a constant current ``(V_x, V_y)`` [m/s] (the EKF's model)."""
+    vx, vy = current
+    return aj.RealisticPlant(SC.vehicle, current=aj.Current(
+        speed=jnp.hypot(vx, vy), direction=jnp.arctan2(vy, vx)))
+
+
+def _navigation(key, suite=aj.sensors.TYPICAL, params=EXACT, scale=1.0):
+    return aj.navigators.Navigation(EKF, suite, params, key, scale)
+
+
+def _current(i):
+    return EXACT.p0_current * jax.random.normal(jax.random.key(1000 + i), (2,))
+
+
+def _run(key, current, suite=aj.sensors.TYPICAL, params=EXACT, scale=1.0, controller=None,
+         cparams=None):
+    return aj.simulate(SC, OPTS, _plant(current), controller, cparams,
+                       navigation=_navigation(key, suite, params, scale))
+
+
+@pytest.fixture(scope="module")
+def batch():
+    """100 seeds: keys, currents and the vmapped runs (one program)."""
+    keys = aj.navigators.run_keys(7, N_SEEDS)
+    currents = jnp.stack([_current(i) for i in range(N_SEEDS)])
+    sols = jax.jit(jax.vmap(lambda k, c: _run(k, c)))(keys, currents)
+    return keys, currents, jax.tree.map(np.asarray, sols)
+
+
+def test_zero_noise_ekf_is_the_perfect_run():
+    current = jnp.asarray([0.15, -0.1])
+    perfect = aj.simulate(SC, OPTS, _plant(current))
+    ekf = _run(jax.random.key(3), current, suite=aj.sensors.ideal(),
+               params=EKF.default_params(SC), scale=0.0)
+    assert perfect.status_name() == ekf.status_name() == "ok"
+    for f in STATES:
+        a, b = np.asarray(getattr(perfect.trajectory, f)), np.asarray(getattr(ekf.trajectory, f))
+        np.testing.assert_allclose(b, a, rtol=0, atol=1e-9 * max(1.0, np.max(np.abs(a))),
+                                   err_msg=f)
+    for f in ("tau_u", "tau_v", "tau_r"):
+        a, b = np.asarray(getattr(perfect.trajectory, f)), np.asarray(getattr(ekf.trajectory, f))
+        np.testing.assert_allclose(b, a, rtol=0, atol=1e-9 * np.max(np.abs(a)), err_msg=f)
+    # and the filter knew it: its estimate is the truth, its current the plant's
+    assert np.max(np.abs(np.asarray(ekf.navigation.error))) < 1e-9
+    # a run with noise differs (the check above could not pass by ignoring the estimate)
+    noisy = _run(jax.random.key(3), current, scale=0.0)
+    assert abs(float(noisy.final.y - perfect.final.y)) > 1e-4
+
+
+def test_nees_in_its_chi_square_band(batch):
+    _, _, sols = batch
+    assert np.all(sols.status == 0)
+    nees = sols.navigation.nees  # (seeds, samples): each sample is a control instant
+    t = sols.navigation.t
+    assert np.allclose(t, t[:1]) and np.allclose(np.diff(t[0]), 1 / OPTS.control_rate)
+    mean = nees.mean(axis=0)
+    n = 6 * N_SEEDS
+    lo, hi = chi2.ppf(0.025, n) / N_SEEDS, chi2.ppf(0.975, n) / N_SEEDS
+    inside = np.mean((mean >= lo) & (mean <= hi))
+    assert inside >= 0.9, (inside, lo, hi, mean.min(), mean.max())
+    # the band is a real test: a filter that claims half its uncertainty fails it
+    assert np.mean((2 * mean >= lo) & (2 * mean <= hi)) < 0.5
+
+
+def test_a_run_is_a_function_of_its_key(batch):
+    keys, currents, sols = batch
+    for i in (0, 1):  # the loop's runs are the vmapped ones
+        one = _run(keys[i], currents[i])
+        for f in ("x", "y", "psi", "tau_r"):
+            np.testing.assert_allclose(np.asarray(getattr(one.trajectory, f)),
+                                       getattr(sols.trajectory, f)[i], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(np.asarray(one.navigation.nees), sols.navigation.nees[i],
+                                   rtol=1e-9, atol=1e-12)
+    again = _run(keys[0], currents[0])
+    for a, b in zip(jax.tree.leaves(_run(keys[0], currents[0]).navigation),
+                    jax.tree.leaves(again.navigation)):
+        np.testing.assert_array_equal(a, b)
+    # another key, other readings
+    assert not np.allclose(sols.navigation.error[0], sols.navigation.error[1])
+
+
+def test_gradient_through_sensors_filter_and_controller():
+    key, current = jax.random.key(5), jnp.asarray([0.1, 0.2])
+    ctrl = aj.PaperController()
+    base = ctrl.default_params(SC)
+    filt = EKF.default_params(SC)
+
+    def cost(theta):
+        cp = base._replace(gains=base.gains._replace(k2=theta[0]))
+        m = _run(key, current, params=filt._replace(q_uv=theta[1]), controller=ctrl,
+                 cparams=cp).metrics
+        return m.ise_y_e + m.ise_psi_e + 1e-6 * m.effort_r
+
+    theta = jnp.asarray([base.gains.k2, filt.q_uv])
+    g = np.asarray(jax.jacfwd(cost)(theta))
+    assert np.all(np.isfinite(g)) and np.all(g != 0)
+    for i, h in enumerate((1e-4 * float(theta[0]), 1e-3 * float(theta[1]))):
+        e = jnp.zeros(2).at[i].set(h)
+        fd = (float(cost(theta + e)) - float(cost(theta - e))) / (2 * h)
+        assert g[i] == pytest.approx(fd, rel=2e-4), (i, g[i], fd)
+
+
+EKF_ON = ["navigation.type=ekf", "sim.control_rate=20"]
+
+
+@pytest.mark.parametrize("override, key, needle", [
+    ("sensors.heading_sigma=-0.1", "sensors.heading_sigma", ">= 0"),
+    ("sensors.gyro_bias_walk=-1", "sensors.gyro_bias_walk", ">= 0"),
+    ("sensors.dvl_rate=200", "sensors.dvl_rate", "<= the integration rate"),
+    ("sensors.fix_rate=3", "sensors.fix_rate", "whole number"),
+    ("sensors.dvl_dropout=1.5", "sensors.dvl_dropout", "in [0, 1]"),
+    ("sensors.fix_dropout=-0.1", "sensors.fix_dropout", "in [0, 1]"),
+    ("sensors.dvl_rate=0", "sensors.dvl_rate", "needs a dvl sensor"),
+    ("sensors.fix_delay=0.07", "sensors.fix_delay", "whole number of control periods"),
+    ("navigation.p0_xy=0", "navigation.p0_xy", "> 0"),
+])
+def test_bad_input_names_the_key(override, key, needle):
+    with pytest.raises(aj.ConfigError, match=key.replace(".", r"\.")) as e:
+        aj.load_config(overrides=EKF_ON + [override])
+    assert needle in str(e.value) and "\n" not in str(e.value)
+
+
+def test_navigation_needs_sampled_control_and_the_api_checks_too():
+    with pytest.raises(aj.ConfigError, match=r"sim\.control_rate must be > 0"):
+        aj.load_config(overrides=["navigation.type=ekf"])
+    with pytest.raises(aj.ConfigError, match=r"sensors\.dvl_sigma"):  # also when perfect
+        aj.load_config(overrides=["sensors.dvl_sigma=-1"])
+    bad = aj.sensors.TYPICAL.replace(dvl=aj.sensors.TYPICAL.dvl.replace(sigma=-1.0))
+    with pytest.raises(ValueError, match=r"sensors\.dvl_sigma must be >= 0"):
+        aj.simulate(SC, OPTS, navigation=_navigation(jax.random.key(0), suite=bad))
+    lacking = aj.sensors.TYPICAL.replace(heading=None)
+    with pytest.raises(ValueError, match=r"sensors\.heading_rate: .*needs a heading"):
+        aj.simulate(SC, OPTS, navigation=_navigation(jax.random.key(0), suite=lacking))
+
+
+def test_bad_input_one_line_exit_2(tmp_path):
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        rc = main(["simulate", "--scenario", "current-sensors", "--set", "sensors.dvl_dropout=2",
+                   "--no-figures", "--out", str(tmp_path / "o")])
+    lines = err.getvalue().strip().splitlines()
+    assert rc == 2 and len(lines) == 1 and "sensors.dvl_dropout" in lines[0], err.getvalue()
+
+
+def test_perfect_navigation_is_the_run_without_navigation():
+    cfg = aj.load_config(scenario="current-sensors", overrides=["navigation.type=perfect"])
+    assert aj.config.navigation_from_config(cfg) is None
+    nav = aj.navigators.Navigation(aj.navigators.Perfect(), aj.sensors.TYPICAL, (),
+                                   jax.random.key(0))
+    opts = aj.SimOptions(horizon=0.5, dt=0.01, save_every=None, precision="float64",
+                         control_rate=20.0)
+    a, b = aj.simulate(SC, opts), aj.simulate(SC, opts, navigation=nav)
+    assert b.navigation is None
+    for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)):
+        np.testing.assert_array_equal(x, y)

@@ -1,0 +1,260 @@
+"""The 6-DOF model (auvjax.sixdof): its restriction to the 3-DOF model (1)-(2), energy
+invariants with RK4's order, the structure of M and C, REMUS 100 against a published
+turn rate, float32/float64 agreement, gradients at rest, the pitch-singularity status and
+the [vehicle6] loader (docs/sixdof.md)."""
+
+import dataclasses
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import auvjax as aj
+import auvjax.sixdof as s6
+
+REMUS = s6.remus100()
+PLANAR = s6.from_planar(aj.VehicleParams())
+
+
+def _nu_draws(key, n, scale=(1.5, 0.5, 0.5, 1.0, 0.5, 0.5)):
+    return jax.random.normal(key, (n, 6)) * jnp.asarray(scale)
+
+
+@pytest.mark.parametrize("vehicle", [REMUS, PLANAR], ids=["remus", "planar"])
+def test_mass_matrix_spd_and_coriolis_skew(vehicle):
+    M = np.asarray(s6.mass_matrix(vehicle))
+    assert np.array_equal(M, M.T)
+    assert np.linalg.eigvalsh(M).min() > 0
+    nus = _nu_draws(jax.random.key(1), 300)
+    C = jax.vmap(lambda nu: s6.coriolis(s6.mass_matrix(vehicle), nu))(nus)
+    scale = np.abs(C).max()
+    assert scale > 1.0  # not trivially zero
+    assert np.abs(C + np.swapaxes(C, 1, 2)).max() <= 1e-14 * scale
+    # M_RB alone, and C linear in M: C(M_RB) + C(M_A) = C(M)
+    C_sum = jax.vmap(lambda nu: s6.coriolis(s6.mass_rigid(vehicle), nu)
+                     + s6.coriolis(s6.mass_added(vehicle), nu))(nus)
+    np.testing.assert_allclose(C_sum, C, atol=1e-13 * scale)
+
+
+def test_inconsistent_mass_matrix_refused():
+    with pytest.raises(ValueError, match="not positive definite"):
+        s6.check_vehicle6(REMUS._replace(X_udot=100.0))
+    with pytest.raises(ValueError, match=r"vehicle6\.I_x must be > 0"):
+        s6.check_vehicle6(REMUS._replace(I_x=0.0))
+    s6.check_vehicle6(REMUS)
+
+
+def _planar_states(key, n):
+    k = jax.random.split(key, 3)
+    xyp = jax.random.uniform(k[0], (n, 3), minval=-3.0, maxval=3.0)
+    uvr = jax.random.normal(k[1], (n, 3)) * jnp.asarray([1.5, 0.3, 0.3])
+    tau = jax.random.normal(k[2], (n, 3)) * jnp.asarray([100.0, 50.0, 30.0])
+    return xyp, uvr, tau
+
+
+def _embed(xyp, uvr):
+    z = jnp.zeros_like(xyp[..., 0])
+    eta = jnp.stack([xyp[..., 0], xyp[..., 1], z, z, z, xyp[..., 2]], -1)
+    nu = jnp.stack([uvr[..., 0], uvr[..., 1], z, z, z, uvr[..., 2]], -1)
+    return s6.State6(eta, nu)
+
+
+def _tau6(t3):
+    z = jnp.zeros_like(t3[..., 0])
+    return jnp.stack([t3[..., 0], t3[..., 1], z, z, z, t3[..., 2]], -1)
+
+
+def test_restriction_rates_equal_the_3dof_model():
+    xyp, uvr, tau = _planar_states(jax.random.key(2), 500)
+    plant = aj.NominalPlant(aj.VehicleParams())
+
+    def three(xyp, uvr, tau):
+        q = aj.State(xyp[0], xyp[1], xyp[2], uvr[0], uvr[1], uvr[2], 0.0, 0.0)
+        return jnp.stack(plant.rhs(0.0, q, (), tuple(tau))[0])
+
+    ref = jax.vmap(three)(xyp, uvr, tau)  # (x, y, psi, u, v, r) rates
+    d = jax.vmap(lambda s, t: s6.rhs(PLANAR, s, t))(_embed(xyp, uvr), _tau6(tau))
+    mine = jnp.stack([d.eta[:, 0], d.eta[:, 1], d.eta[:, 5], d.nu[:, 0], d.nu[:, 1],
+                      d.nu[:, 5]], -1)
+    np.testing.assert_allclose(mine, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
+    out_of_plane = jnp.stack([d.eta[:, 2], d.eta[:, 3], d.eta[:, 4], d.nu[:, 2],
+                              d.nu[:, 3], d.nu[:, 4]])
+    assert np.abs(out_of_plane).max() == 0.0
+
+
+def _forces(t):
+    """Time-varying forces [N, N, N m] for the run comparisons."""
+    return (60.0 + 20.0 * jnp.sin(0.7 * t), 15.0 * jnp.cos(0.5 * t), 8.0 * jnp.sin(0.9 * t))
+
+
+@dataclasses.dataclass(frozen=True)
+class _OpenLoop(aj.Controller):
+    """Commands :func:`_forces` whatever the state; the target stays put."""
+
+    def default_params(self, scenario):
+        return ()
+
+    def __call__(self, t, q, state, path, params, *, lateral_lost=None):
+        z = jnp.zeros_like(q.x)
+        tu, tv, tr = _forces(t)
+        return aj.ControllerOutput(tau_u=tu + z, tau_v=tv + z, tau_r=tr + z, s_dot=z,
+                                   eta_dot=z, x_e=z, y_e=z, psi_e=z, beta=z, V=z, rate=z,
+                                   state_dot=(), signals=())
+
+
+def test_restriction_run_equals_aj_simulate():
+    sc = aj.paper_scenario()
+    dt, horizon = 0.01, 6.0
+    sol = aj.simulate(sc, aj.SimOptions(dt=dt, horizon=horizon, save_every=None,
+                                        precision="float64"), aj.NominalPlant(sc.vehicle),
+                      _OpenLoop())
+    q0 = sc.initial
+    x0 = _embed(jnp.asarray([q0.x, q0.y, q0.psi]), jnp.asarray([q0.u, q0.v, q0.r]))
+    f = lambda t, s: s6.rhs(PLANAR, s, _tau6(jnp.stack(_forces(t))))
+    xf, _ = jax.jit(lambda x: s6.integrate(f, x, dt, round(horizon / dt), save=False))(x0)
+    fin = sol.final
+    ref = np.array([fin.x, fin.y, fin.psi, fin.u, fin.v, fin.r])
+    mine = np.asarray([xf.eta[0], xf.eta[1], xf.eta[5], xf.nu[0], xf.nu[1], xf.nu[5]])
+    assert sol.status_name() == "ok"
+    np.testing.assert_allclose(mine, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
+    assert np.abs(np.asarray(xf.nu[2:5])).max() == 0.0
+
+
+@jax.jit
+def _energy_error(vehicle, x0, dt, n):
+    """|E(n dt) - E(0)| / E(0) along RK4 with no force: E = nu^T M nu / 2 + P(eta)."""
+    f = lambda t, s: s6.rhs(vehicle, s, jnp.zeros(6))
+    energy = lambda s: s6.kinetic_energy(vehicle, s.nu) + s6.potential_energy(vehicle, s.eta)
+    xf = jax.lax.fori_loop(0, n, lambda i, s: s6.rk4_step(f, i * dt, s, dt), x0)
+    return jnp.abs(energy(xf) - energy(x0)) / s6.kinetic_energy(vehicle, x0.nu)
+
+
+@pytest.mark.parametrize("restoring", [False, True], ids=["kinetic", "kinetic+potential"])
+def test_energy_conserved_to_rk4_order(restoring):
+    vehicle = s6.without_damping(REMUS)
+    if not restoring:
+        vehicle = s6.without_restoring(vehicle)
+    x0 = s6.State6(jnp.asarray([0.0, 0.0, 5.0, 0.3, -0.2, 0.1]),
+                   jnp.asarray([1.5, 0.3, -0.2, 1.0, 0.6, -0.8]))
+    T, dts = 4.0, np.array([0.08, 0.04, 0.02, 0.01])
+    err = np.array([float(_energy_error(vehicle, x0, dt, round(T / dt))) for dt in dts])
+    assert err[-1] > 1e-13 and err[0] < 1e-2  # asymptotic, above round-off
+    slope = np.polyfit(np.log(dts), np.log(err), 1)[0]
+    assert 3.6 < slope < 4.4, (slope, err)
+
+
+TURN_U = 1.54  # m/s, the trial speed (Prestero 2001, Table 8.1, second-hand)
+TURN_RUDDER = math.radians(4.0)  # Prestero 2001, Sec. 7.5.1 (second-hand)
+TURN_RATE = 10.0  # deg/s: "approximately 10 degrees/second" (Sec. 7.5.1, second-hand)
+
+
+def _straight_shaft_speed(act, vehicle, U):
+    """The shaft speed whose thrust balances the surge drag at ``U`` (bisection)."""
+    lo, hi = 0.1, act.propeller.n_max
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if s6.propeller_forces(act.propeller, mid, U)[0] < -vehicle.X_uu * U * U else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+def test_remus_turn_rate_matches_the_sea_trial():
+    """Steady turn at 4 deg rudder, trimmed neutral (B = W, the trial's depth autopilot
+    replaced by trim): the yaw rate within 10 % of the trial's 10 deg/s."""
+    vehicle, act = REMUS._replace(B=REMUS.W), s6.Actuators6()
+    n = _straight_shaft_speed(act, vehicle, TURN_U)
+    cmd = s6.Controls6(*(jnp.asarray(c) for c in (TURN_RUDDER, 0.0, n, 0.0, 0.0)))
+    x0 = s6.PlantState6(s6.State6(jnp.zeros(6), jnp.asarray([TURN_U, 0, 0, 0, 0, 0.0])),
+                        (jnp.asarray(0.0), jnp.asarray(0.0)))
+    f = lambda t, x: s6.plant_rhs(vehicle, act, x, cmd)
+    _, xs = jax.jit(lambda x: s6.integrate(f, x, 0.05, 1200))(x0)
+    r = np.degrees(np.asarray(xs.body.nu[:, 5]))
+    assert abs(r[-1] - r[-200]) < 0.01 * abs(r[-1])  # steady over the last 10 s
+    assert r[-1] < 0  # positive rudder turns to port (Prestero's N_uudr < 0)
+    assert abs(abs(r[-1]) / TURN_RATE - 1.0) < 0.10, r[-1]
+    U = np.linalg.norm(np.asarray(xs.body.nu[-1, :3]))
+    diameter = 2.0 * U / math.radians(abs(r[-1]))
+    assert abs(diameter / (2.0 * TURN_U / math.radians(TURN_RATE)) - 1.0) < 0.15
+
+
+def _random_states(key, n):
+    k1, k2 = jax.random.split(key)
+    eta = jax.random.normal(k1, (n, 6)) * jnp.asarray([10.0, 10.0, 10.0, 0.3, 0.3, 2.0])
+    return s6.State6(eta, _nu_draws(k2, n))
+
+
+def test_float32_agrees_with_float64():
+    """rhs with actuators at random states: float32 within 1e-4 of float64 (relative to
+    each component's range)."""
+    st = _random_states(jax.random.key(3), 200)
+    cmd = s6.Controls6(*(jnp.full(200, c) for c in (0.1, -0.05, 15.0, 0.0, 0.0)))
+    act = s6.Actuators6()
+
+    def rates(st, cmd):
+        x = s6.PlantState6(st, (cmd.delta_r * 0.5, cmd.delta_s * 0.5))
+        d = s6.plant_rhs(REMUS, act, x, cmd)
+        return jnp.concatenate([d.body.eta, d.body.nu, jnp.stack(d.delta)])
+
+    r64 = jax.vmap(rates)(st, cmd)
+    cast = lambda t: jax.tree_util.tree_map(lambda a: a.astype(jnp.float32), t)
+    r32 = jax.vmap(rates)(cast(st), cast(cmd))
+    assert r32.dtype == jnp.float32
+    span = np.abs(np.asarray(r64)).max(axis=0)
+    assert np.all(np.abs(np.asarray(r32, float) - np.asarray(r64)) <= 1e-4 * span)
+
+
+def test_gradients_finite_at_rest():
+    """At nu = 0, with tunnels whose efficiency falls with speed: the rates' Jacobian in
+    the state, the vehicle and the commands is finite (no 0/0)."""
+    act = s6.Actuators6(tunnels=s6.Tunnels(max_lateral=20.0, max_vertical=20.0, x_lateral=0.3,
+                                           efficiency=aj.LateralThruster(u_half=1.0)))
+    x = s6.PlantState6(s6.State6(jnp.zeros(6), jnp.zeros(6)), (jnp.asarray(0.0), jnp.asarray(0.0)))
+    cmd = s6.Controls6(*(jnp.asarray(c) for c in (0.0, 0.0, 0.0, 5.0, -5.0)))
+    jac = jax.jacfwd(lambda x, v, c: s6.plant_rhs(v, act, x, c), argnums=(0, 1, 2))(x, REMUS, cmd)
+    leaves = jax.tree_util.tree_leaves(jac)
+    assert leaves and all(np.all(np.isfinite(np.asarray(l))) for l in leaves)
+    g = jax.grad(lambda nu: jnp.sum(s6.actuator_forces(act, nu, cmd) ** 2))(jnp.zeros(6))
+    assert np.all(np.isfinite(np.asarray(g)))
+
+
+def test_fin_and_tunnel_limits():
+    fins = s6.Fins(max_rate=0.5)
+    big = 2.0 * fins.max_angle
+    d, ds = jax.jvp(lambda a: s6.fin_angles(fins, a, -a)[0], (jnp.asarray(big),), (jnp.asarray(1.0),))
+    assert float(d) == pytest.approx(fins.max_angle) and float(ds) == 0.0
+    d, ds = jax.jvp(lambda a: s6.fin_angles(fins, a, a)[0], (jnp.asarray(0.1),), (jnp.asarray(1.0),))
+    assert float(d) == 0.1 and float(ds) == 1.0
+    rate = s6.fin_rates(fins, (jnp.asarray(0.0), jnp.asarray(0.0)), (jnp.asarray(big), jnp.asarray(0.01)))
+    assert float(rate[0]) == pytest.approx(fins.max_rate)  # rate-limited
+    assert float(rate[1]) == pytest.approx(0.01 / fins.T_servo)  # first order inside
+    tun = s6.Tunnels(max_lateral=10.0, efficiency=aj.LateralThruster(u_half=1.0, exponent=2.0))
+    act = s6.Actuators6(tunnels=tun)
+    cmd = s6.Controls6(*(jnp.asarray(c) for c in (0.0, 0.0, 0.0, 50.0, 50.0)))
+    Y = lambda u: float(s6.actuator_forces(act, jnp.asarray([u, 0, 0, 0, 0, 0.0]), cmd)[1])
+    assert Y(0.0) == pytest.approx(10.0) and Y(1.0) == pytest.approx(5.0)  # eta(u_half) = 1/2
+    assert float(s6.actuator_forces(act, jnp.zeros(6), cmd)[2]) == 0.0  # no vertical one
+
+
+def test_pitch_singularity_is_a_status_and_stays_finite():
+    st = s6.State6(jnp.asarray([0, 0, 0, 0.1, math.pi / 2, 0.0]), jnp.asarray([1.0, 0, 0, 0.1, 0.1, 0.1]))
+    assert s6.STATUS6[int(s6.status6(st))] == "pitch_singular"
+    d = s6.rhs(REMUS, st, jnp.zeros(6))
+    assert np.all(np.isfinite(np.asarray(d.eta))) and np.all(np.isfinite(np.asarray(d.nu)))
+    assert s6.STATUS6[int(s6.status6(st._replace(eta=st.eta.at[4].set(0.3))))] == "ok"
+
+
+def test_vehicle6_toml(tmp_path):
+    path = tmp_path / "v.toml"
+    path.write_text("[vehicle6]\nm = 31\nY_vv = -1000.0\n")
+    v = s6.load_vehicle6(path)
+    assert v.m == 31.0 and v.Y_vv == -1000.0 and v.N_rr == REMUS.N_rr
+    path.write_text("[vehicle6]\nY_vvv = 1.0\n")
+    with pytest.raises(ValueError, match=r"vehicle6\.Y_vvv: unknown key"):
+        s6.load_vehicle6(path)
+    path.write_text("[vehicle6]\nZ_wdot = 100.0\n")
+    with pytest.raises(ValueError, match="not positive definite"):
+        s6.load_vehicle6(path)
+    path.write_text("[vehicle]\nm = 1.0\n")
+    with pytest.raises(ValueError, match=r"no \[vehicle6\] section"):
+        s6.load_vehicle6(path)
