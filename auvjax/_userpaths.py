@@ -36,6 +36,11 @@ def _why(exc: OSError, path: Path) -> str:
     return why
 
 
+#: The suffixes of the files the commands write (a directory of such a name in
+#: ``--out`` is refused before any work).
+OUTPUT_SUFFIXES = (".json", ".npz", ".toml", ".png", ".csv", ".gif", ".mp4")
+
+
 def prepare_out_dir(path, option: str = "--out") -> Path:
     """Create the output directory ``path`` (with its parents) and check that a file can
     be written in it; raises :class:`auvjax.ConfigError` naming ``option`` and ``path``."""
@@ -49,6 +54,10 @@ def prepare_out_dir(path, option: str = "--out") -> Path:
         os.unlink(probe)
     except OSError as exc:
         raise ConfigError(f"{option} {str(path)!r}: cannot write there: {_why(exc, p)}") from None
+    for entry in os.scandir(p):  # an output's name taken by a directory: the rename would fail
+        if entry.name.endswith(OUTPUT_SUFFIXES) and entry.is_dir():
+            raise ConfigError(f"{option} {str(path)!r}: {entry.name!r} is a directory where "
+                              "an output file goes; remove it or choose another directory")
     return p
 
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from ..jobs import montecarlo_job
-from .._userpaths import prepare_out_dir
 from .._signals import note_saved
 from ._distributed import add_distributed_args, apply_distributed
 from ..batch import is_writer
@@ -63,8 +63,8 @@ def register(subparsers) -> None:
 def _main(args) -> int:
     apply_cpu_devices(args)  # before JAX starts
     apply_distributed(args)  # jax.distributed, if asked (cli/_distributed.py)
-    out = prepare_out_dir(args.out)  # a bad --out: one line, before any work
     cfg = config_from_args(args)
+    out = Path(args.out)
     try:
         with locked_out(args, hold=is_writer()):
             montecarlo_job(cfg, out, n=args.n, seed=args.seed, chunk=args.chunk,

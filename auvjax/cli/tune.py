@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import os
 
-from .._userpaths import prepare_out_dir
 from .._signals import note_saved
 from ._distributed import add_distributed_args, apply_distributed
 from ..batch import is_writer
@@ -52,7 +51,6 @@ def register(subparsers) -> None:
     def func(args):
         apply_cpu_devices(args)  # before JAX starts: a batch is split over the devices
         apply_distributed(args)  # jax.distributed, if asked (cli/_distributed.py)
-        prepare_out_dir(args.out)  # a bad --out: one line, before any work
         cfg = config_from_args(args)
         from tuning import run_command  # the optional tuning package, loaded on use
 

@@ -6,7 +6,11 @@ only parses arguments and calls one). ``tune`` is the ``tuning`` package's
 from ._animate import animate_job as animate_job
 from ._compare import compare_job as compare_job
 from ._cost import Cost as Cost
+from ._cost import batch_cost as batch_cost
 from ._cost import check_cost as check_cost
+from ._cost import memory_limit as memory_limit
+from ._cost import simulate_cost as simulate_cost
+from ._cost import time_limit as time_limit
 from ._cost import tune_cost as tune_cost
 from ._identify import identify_job as identify_job
 from ._identify import manoeuvre_job as manoeuvre_job

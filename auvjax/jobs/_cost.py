@@ -16,7 +16,8 @@ magnitude, which is what is needed to see that a request would take days.
 command line, before anything is compiled) a request whose memory exceeds the
 available memory (``MemAvailable`` of ``/proc/meminfo``, or ``$AUVJAX_MEMORY_LIMIT``
 in bytes, suffixes K, M, G, T allowed) or whose outputs exceed the free disk of
-``--out``; asks for ``--yes`` for one estimated at more than :data:`ABSURD_S`; and
+``--out``; asks for ``--yes`` for one estimated at more than :data:`ABSURD_S` or at
+more than :data:`CROWDED` of the available memory; and
 prints the estimate in one line when the job is expected to take more than
 :data:`ANNOUNCE_S`.
 """
@@ -36,17 +37,27 @@ from .._simulate import Metrics, simulate
 from .._state import State
 from .._vehicle import VehicleParams
 
-__all__ = ["Cost", "RATES", "ABSURD_S", "ANNOUNCE_S", "memory_limit", "simulate_cost",
+__all__ = ["Cost", "RATES", "ABSURD_S", "ANNOUNCE_S", "CROWDED", "memory_limit", "time_limit", "simulate_cost",
            "batch_cost", "tune_cost", "check_cost"]
 
 #: RK4 steps per second: one lane (a single run, or a run of a small batch), a whole
 #: batch at most, and the slowdown of a gradient by forward (per tuned parameter) and
 #: reverse mode.
-RATES = {"lane": 2e5, "batch": 3e7, "forward_per_param": 1.0, "reverse": 4.0}
-#: A request estimated at more than this [s] (a day) needs ``--yes``.
+RATES = {"lane": 1e5, "batch": 3e7, "forward_per_param": 1.0, "reverse": 4.0}
+#: A request estimated at more than this [s] (a day; ``$AUVJAX_TIME_LIMIT`` instead,
+#: if set) needs ``--yes``.
 ABSURD_S = 86400.0
 #: A job expected to take longer than this [s] prints its estimate first.
 ANNOUNCE_S = 5.0
+#: A request expected to hold more than this fraction of the available memory needs
+#: ``--yes`` (it would starve the machine's other work); more than all of it is refused.
+CROWDED = 0.5
+#: Peak host memory of a single run per byte of its saved record: the record on the
+#: device, XLA's stacked observations before they are cast into it and the host copy
+#: (the peak RSS of ``simulate`` grows by 2.6 record bytes per saved sample between
+#: 1.5e4 and 4e5 samples; XLA's largest single buffer was 3.4 record bytes in the
+#: out-of-memory report of issue 29), rounded up.
+_RECORD_FACTOR = 4.0
 #: Bytes of host memory per run of a batch besides its arrays (NumPy and Python
 #: overheads, the sampling's temporaries), from the peak RSS of 10^5-run batches.
 _PER_RUN_OVERHEAD = 256
@@ -110,6 +121,21 @@ def memory_limit() -> Optional[float]:
     return None
 
 
+def time_limit() -> float:
+    """``$AUVJAX_TIME_LIMIT`` [s] if set, else :data:`ABSURD_S`: the estimate above which
+    a command needs ``--yes``."""
+    env = os.environ.get("AUVJAX_TIME_LIMIT")
+    if not env:
+        return ABSURD_S
+    try:
+        v = float(env)
+    except ValueError:
+        v = math.nan
+    if not (math.isfinite(v) and v > 0):
+        raise ConfigError(f"$AUVJAX_TIME_LIMIT must be a positive number of seconds, got {env!r}")
+    return v
+
+
 def _itemsize(precision: Optional[str]) -> int:
     return 4 if precision == "float32" else 8
 
@@ -137,10 +163,11 @@ def simulate_cost(sc, opts, plant, controller, params, runs: int = 1) -> Cost:
     bps = (_bytes_per_sample(sc, opts, plant, controller, params)
            if rough > 0.01 * lim else 8 * 256.0)
     traj = samples * bps
-    return Cost(memory=2 * runs * traj, disk=traj * runs, seconds=seconds,
+    return Cost(memory=_RECORD_FACTOR * runs * traj, disk=traj * runs, seconds=seconds,
                 key=f"sim.save_every = {opts.save_every!r}", time_key=time_key,
-                what=f"{samples:.3g} saved samples of {bps:.0f} B ({_gib(traj)} a run, kept "
-                     "on the device and copied to the host)",
+                what=f"{samples:.3g} saved samples of {bps:.0f} B ({_gib(traj)} a run, held "
+                     f"~{_RECORD_FACTOR:g} times over: on the device, in XLA's buffers and "
+                     "on the host)",
                 remedy="a larger sim.save_every, sim.save_every = \"none\" (metrics only), a "
                        "shorter sim.horizon or a larger sim.dt")
 
@@ -194,6 +221,10 @@ def check_cost(cost: Cost, out=None, *, yes: bool = False, echo=print,
         raise ConfigError(f"{cost.key}: {command} needs ~{_gib(cost.memory)} of memory "
                           f"({cost.what}), more than the {_gib(lim)} available; "
                           f"ask for less: {cost.remedy}")
+    if lim is not None and cost.memory > CROWDED * lim and not yes:
+        raise ConfigError(f"{cost.key}: {command} needs ~{_gib(cost.memory)} of memory "
+                          f"({cost.what}), more than half of the {_gib(lim)} available; "
+                          f"pass --yes to start it anyway, or ask for less: {cost.remedy}")
     if out is not None and cost.disk > 0:
         try:
             free = shutil.disk_usage(out).free
@@ -202,7 +233,7 @@ def check_cost(cost: Cost, out=None, *, yes: bool = False, echo=print,
         if free is not None and cost.disk > free:
             raise ConfigError(f"{cost.key}: {command} writes ~{_gib(cost.disk)} to {str(out)!r}, "
                               f"which has {_gib(free)} free; {cost.remedy}")
-    if cost.seconds > ABSURD_S and not yes:
+    if cost.seconds > time_limit() and not yes:
         raise ConfigError(f"{cost.time_key}: {command} is estimated at "
                           f"~{_duration(cost.seconds)} of computing; pass --yes to start it "
                           "anyway, or ask for less")
