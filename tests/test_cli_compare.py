@@ -63,3 +63,13 @@ def test_metrics_match_a_direct_simulation(compared):
         for k in ("ise_x_e", "ise_y_e", "ise_psi_e", "effort_u", "effort_v", "effort_r",
                   "final_abs_y_e"):
             assert data[m][k] == pytest.approx(ref[k], rel=1e-12), (m, k)
+
+
+def test_saved_config_reruns_the_comparison(compared, tmp_path):
+    """``compare --config DIR/config.toml`` gives the same compare.json, byte for byte."""
+    d, _ = compared
+    with contextlib.redirect_stdout(io.StringIO()):
+        rc = main(["compare", "--config", str(d / "config.toml"), "--no-figures",
+                   "--out", str(tmp_path)])
+    assert rc == 0
+    assert (tmp_path / "compare.json").read_bytes() == (d / "compare.json").read_bytes()

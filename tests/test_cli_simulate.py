@@ -346,3 +346,18 @@ def test_summarize_modes_and_json_safety():
     assert bad["max_dV2"]["abs"] is None and bad["max_dV2"]["V2_0"] is None
     assert bad["max_abs_tau"]["tau_v"] == pytest.approx(np.max(np.abs(np.cos(t[t <= 4]))))
     json.dumps(bad, allow_nan=False)
+
+
+def test_saved_config_reruns_the_run_bit_for_bit(runs, tmp_path):
+    """``simulate --config DIR/config.toml`` redoes the run: the same trajectory.npz,
+    byte for byte, and the same summary (its timings aside)."""
+    d = runs["ku05"][0]
+    rc, _, err = _main(["simulate", "--config", str(d / "config.toml"), "--no-figures",
+                        "--out", str(tmp_path / "again")])
+    assert rc == 0, err
+    assert (tmp_path / "again" / "trajectory.npz").read_bytes() == \
+        (d / "trajectory.npz").read_bytes()
+    timing = ("wall_time_s", "compile_time_s")
+    a, b = (json.loads((p / "summary.json").read_text()) for p in (d, tmp_path / "again"))
+    assert {k: v for k, v in a.items() if k not in timing} == \
+        {k: v for k, v in b.items() if k not in timing}

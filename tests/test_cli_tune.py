@@ -137,3 +137,16 @@ def test_resume_after_a_kill_gives_the_uninterrupted_gains(sig, full, tmp_path):
     ha, hb = _history(full), _history(out)
     for k in ("step", "loss", "grad_norm", "heldout"):
         assert [r[k] for r in hb] == [r[k] for r in ha], k
+
+
+def test_saved_config_reruns_the_tune(full, tmp_path):
+    """``tune --config DIR/config.toml`` (every flag of the first run folded in) redoes
+    the tune: the same gains and the same history, timings aside."""
+    rc, _, err = _main(["tune", "--config", str(full / "config.toml"), "--no-progress",
+                        "--no-figures", "--out", str(tmp_path)])
+    assert rc == 0, err
+    assert (tmp_path / "gains.toml").read_bytes() == (full / "gains.toml").read_bytes()
+    a, b = (json.loads((p / "gains.json").read_text()) for p in (full, tmp_path))
+    assert a == b
+    for k in ("step", "loss", "grad_norm", "heldout"):
+        assert [r[k] for r in _history(tmp_path)] == [r[k] for r in _history(full)], k

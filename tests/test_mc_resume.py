@@ -176,3 +176,20 @@ def test_chunk_store_rules(tmp_path):
         ChunkStore(d, fp, resume=True).begin(10, 8, 2)
     ChunkStore(d, fp, write=False).begin(10, 4, 3)  # a reader neither refuses nor writes
     assert ChunkStore(d, fp, resume=True).completed() == [1]
+
+
+def test_saved_config_reruns_the_batch(reference, tmp_path):
+    """``montecarlo --n N --seed S --precision float32 --out A`` then ``montecarlo
+    --config A/config.toml --out B``: the flags are in A/config.toml, and B/runs.npz is
+    A/runs.npz byte for byte (and the reference's arrays)."""
+    a, b = tmp_path / "A", tmp_path / "B"
+    rc, err = _main(ARGS + ["--precision", "float32", "--out", str(a)])
+    assert rc == 0, err
+    rc, err = _main(["montecarlo", "--config", str(a / "config.toml"), "--no-figures",
+                     "--no-progress", "--out", str(b)])
+    assert rc == 0, err
+    assert (b / "runs.npz").read_bytes() == (a / "runs.npz").read_bytes()
+    got = _arrays(b)
+    assert set(got) == set(reference)
+    for k, v in reference.items():
+        np.testing.assert_array_equal(got[k], v, err_msg=k)
