@@ -7,6 +7,7 @@ import dataclasses
 import math
 
 import jax
+import jax.flatten_util
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -124,25 +125,36 @@ def test_restriction_run_equals_aj_simulate():
 
 @jax.jit
 def _energy_error(vehicle, x0, dt, n):
-    """|E(n dt) - E(0)| / E(0) along RK4 with no force: E = nu^T M nu / 2 + P(eta)."""
+    """max_k |E(k dt) - E(0)| / T(0) along n RK4 steps with no force, E = nu^T M nu / 2
+    + P(eta) (the maximum over the run: an endpoint error can cross zero as dt changes)."""
     f = lambda t, s: s6.rhs(vehicle, s, jnp.zeros(6))
     energy = lambda s: s6.kinetic_energy(vehicle, s.nu) + s6.potential_energy(vehicle, s.eta)
-    xf = jax.lax.fori_loop(0, n, lambda i, s: s6.rk4_step(f, i * dt, s, dt), x0)
-    return jnp.abs(energy(xf) - energy(x0)) / s6.kinetic_energy(vehicle, x0.nu)
+    e0 = energy(x0)
+
+    def step(i, carry):
+        s, worst = carry
+        s = s6.rk4_step(f, i * dt, s, dt)
+        return s, jnp.maximum(worst, jnp.abs(energy(s) - e0))
+
+    _, worst = jax.lax.fori_loop(0, n, step, (x0, jnp.zeros_like(e0)))
+    return worst / s6.kinetic_energy(vehicle, x0.nu)
 
 
 @pytest.mark.parametrize("restoring", [False, True], ids=["kinetic", "kinetic+potential"])
 def test_energy_conserved_to_rk4_order(restoring):
+    """No damping, lift or force: E is an invariant of the ODE, so RK4's error in it falls
+    as dt^4 (each halving of dt divides it by ~16)."""
     vehicle = s6.without_damping(REMUS)
     if not restoring:
         vehicle = s6.without_restoring(vehicle)
     x0 = s6.State6(jnp.asarray([0.0, 0.0, 5.0, 0.3, -0.2, 0.1]),
                    jnp.asarray([1.5, 0.3, -0.2, 1.0, 0.6, -0.8]))
-    T, dts = 4.0, np.array([0.08, 0.04, 0.02, 0.01])
+    T, dts = 2.0, np.array([0.04, 0.02, 0.01, 0.005])
     err = np.array([float(_energy_error(vehicle, x0, dt, round(T / dt))) for dt in dts])
-    assert err[-1] > 1e-13 and err[0] < 1e-2  # asymptotic, above round-off
-    slope = np.polyfit(np.log(dts), np.log(err), 1)[0]
-    assert 3.6 < slope < 4.4, (slope, err)
+    assert err[-1] > 1e-13 and err[0] < 1e-3  # asymptotic, above round-off
+    orders = np.log2(err[:-1] / err[1:])
+    assert np.all((orders > 3.7) & (orders < 4.7)), (orders, err)
+    assert abs(orders[-1] - 4.0) < 0.3, (orders, err)
 
 
 TURN_U = 1.54  # m/s, the trial speed (Prestero 2001, Table 8.1, second-hand)
@@ -159,23 +171,80 @@ def _straight_shaft_speed(act, vehicle, U):
     return 0.5 * (lo + hi)
 
 
-def test_remus_turn_rate_matches_the_sea_trial():
-    """Steady turn at 4 deg rudder, trimmed neutral (B = W, the trial's depth autopilot
-    replaced by trim): the yaw rate within 10 % of the trial's 10 deg/s."""
+#: Stern-plane depth hold of the turn, ``delta_s = K_THETA theta + K_Q q - K_Z z``
+#: [rad/rad, rad s/rad, rad/m]. Needed: with the stern planes fixed, the vertical plane of
+#: the tabled REMUS is unstable at 1.54 m/s (the Munk moment M_uwa beats the fins and the
+#: metacentric z_g), so the free run at 4 deg rudder does not settle into a steady turn but
+#: porpoises, about +-16 deg of pitch for as long as it is run, and its yaw rate with it. The
+#: trial's vehicle ran under its depth autopilot; this loop stands in for it (positive
+#: delta_s pitches the nose down: M_uuds = -x_fin Z_uuds < 0).
+HOLD = (2.0, 8.0, 0.3)
+
+
+def _turn_setup():
     vehicle, act = REMUS._replace(B=REMUS.W), s6.Actuators6()
-    n = _straight_shaft_speed(act, vehicle, TURN_U)
-    cmd = s6.Controls6(*(jnp.asarray(c) for c in (TURN_RUDDER, 0.0, n, 0.0, 0.0)))
-    x0 = s6.PlantState6(s6.State6(jnp.zeros(6), jnp.asarray([TURN_U, 0, 0, 0, 0, 0.0])),
-                        (jnp.asarray(0.0), jnp.asarray(0.0)))
-    f = lambda t, x: s6.plant_rhs(vehicle, act, x, cmd)
-    _, xs = jax.jit(lambda x: s6.integrate(f, x, 0.05, 1200))(x0)
-    r = np.degrees(np.asarray(xs.body.nu[:, 5]))
-    assert abs(r[-1] - r[-200]) < 0.01 * abs(r[-1])  # steady over the last 10 s
+    return vehicle, act, _straight_shaft_speed(act, vehicle, TURN_U)
+
+
+def _held_rates(vehicle, act, n, rudder, x):
+    """Rates of the vehicle at shaft speed ``n`` and rudder ``rudder`` under the depth
+    hold :data:`HOLD`."""
+    k_theta, k_q, k_z = HOLD
+    eta, nu = x.body.eta, x.body.nu
+    cmd = s6.Controls6(jnp.asarray(rudder), k_theta * eta[4] + k_q * nu[4] - k_z * eta[2],
+                       jnp.asarray(n), jnp.asarray(0.0), jnp.asarray(0.0))
+    return s6.plant_rhs(vehicle, act, x, cmd)
+
+
+def _start():
+    return s6.PlantState6(s6.State6(jnp.zeros(6), jnp.asarray([TURN_U, 0, 0, 0, 0, 0.0])),
+                          (jnp.asarray(0.0), jnp.asarray(0.0)))
+
+
+def test_depth_hold_stabilises_the_vertical_plane():
+    """The turn test's depth hold makes the straight run's vertical plane (z, theta, w, q
+    and the stern-plane servo), linearised at the trim, asymptotically stable; without it
+    (stern planes fixed) the same linearisation has an eigenvalue in the right half-plane."""
+    vehicle, act, n = _turn_setup()
+    x0 = _start()
+    flat, unflatten = jax.flatten_util.ravel_pytree(x0)
+
+    def closed(vec, hold):
+        x = unflatten(vec)
+        d = _held_rates(vehicle, act, n, 0.0, x) if hold else s6.plant_rhs(
+            vehicle, act, x, s6.Controls6(*(jnp.asarray(c) for c in (0.0, 0.0, n, 0.0, 0.0))))
+        return jax.flatten_util.ravel_pytree(d)[0]
+
+    vertical = [2, 4, 8, 10, 13]  # z, theta, w, q, delta_s in the flattened state
+    for hold, stable in ((True, True), (False, False)):
+        A = np.asarray(jax.jacfwd(lambda v: closed(v, hold))(flat))
+        growth = np.linalg.eigvals(A[np.ix_(vertical, vertical)]).real.max()
+        assert (growth < 0) == stable, (hold, growth)
+
+
+def _steady_turn():
+    """Yaw rate [deg/s] and speed [m/s] over the last 10 s of 60 s at TURN_RUDDER, the
+    shaft speed trimmed for TURN_U straight ahead, neutral buoyancy (B = W) and the depth
+    held by :data:`HOLD`."""
+    vehicle, act, n = _turn_setup()
+    f = lambda t, x: _held_rates(vehicle, act, n, TURN_RUDDER, x)
+    _, xs = jax.jit(lambda x: s6.integrate(f, x, 0.05, 1200))(_start())
+    r = np.degrees(np.asarray(xs.body.nu[-200:, 5]))
+    U = np.linalg.norm(np.asarray(xs.body.nu[-200:, :3]), axis=1)
+    return r, U
+
+
+def test_remus_turning_diameter_matches_the_sea_trial():
+    """Steady turn at 4 deg rudder and 1.54 m/s at constant depth: yaw rate and turning
+    diameter ``2 U / r`` within 10 % of Prestero's trial (about 10 deg/s, so 2 * 1.54 /
+    0.1745 = 17.6 m). Steady: the yaw rate varies by less than 1 % over the last 10 s."""
+    r, U = _steady_turn()
+    assert np.ptp(r) < 0.01 * abs(r[-1]), np.ptp(r)  # steady over the last 10 s
     assert r[-1] < 0  # positive rudder turns to port (Prestero's N_uudr < 0)
     assert abs(abs(r[-1]) / TURN_RATE - 1.0) < 0.10, r[-1]
-    U = np.linalg.norm(np.asarray(xs.body.nu[-1, :3]))
-    diameter = 2.0 * U / math.radians(abs(r[-1]))
-    assert abs(diameter / (2.0 * TURN_U / math.radians(TURN_RATE)) - 1.0) < 0.15
+    diameter = 2.0 * U[-1] / math.radians(abs(r[-1]))
+    reference = 2.0 * TURN_U / math.radians(TURN_RATE)
+    assert abs(diameter / reference - 1.0) < 0.10, (diameter, reference)
 
 
 def _random_states(key, n):
@@ -219,12 +288,12 @@ def test_gradients_finite_at_rest():
 
 
 def test_fin_and_tunnel_limits():
-    fins = s6.Fins(max_rate=0.5)
+    fins = s6.Fins(max_rate=0.5, T_servo=0.1)
     big = 2.0 * fins.max_angle
     d, ds = jax.jvp(lambda a: s6.fin_angles(fins, a, -a)[0], (jnp.asarray(big),), (jnp.asarray(1.0),))
     assert float(d) == pytest.approx(fins.max_angle) and float(ds) == 0.0
     d, ds = jax.jvp(lambda a: s6.fin_angles(fins, a, a)[0], (jnp.asarray(0.1),), (jnp.asarray(1.0),))
-    assert float(d) == 0.1 and float(ds) == 1.0
+    assert float(d) == pytest.approx(0.1, rel=1e-15) and float(ds) == 1.0
     rate = s6.fin_rates(fins, (jnp.asarray(0.0), jnp.asarray(0.0)), (jnp.asarray(big), jnp.asarray(0.01)))
     assert float(rate[0]) == pytest.approx(fins.max_rate)  # rate-limited
     assert float(rate[1]) == pytest.approx(0.01 / fins.T_servo)  # first order inside
