@@ -11,8 +11,9 @@ A signal that lands while Python runs a callback whose exceptions are discarded
 (JAX's garbage-collection callback during a compilation: "Exception ignored in
 _xla_gc_callback") would be lost; the handler therefore also records it, and
 :func:`check_interrupt`, called by the long loops between steps (the batch's chunks,
-the tuner's steps), raises it again. Ctrl-C is honoured at any moment, compilation
-included: at the latest when the compilation returns.
+the tuner's steps), raises it again, and Python's report of the discarded exception
+("Exception ignored in ...", a traceback) is not printed. Ctrl-C is honoured at any
+moment, compilation included: at the latest when the compilation returns.
 
 Exit statuses of ``auvjax``: 0 done, 1 a ``simulate`` run diverged (outputs
 written), 2 bad input, :data:`EXIT_FAILURE` (3) an internal or environment failure
@@ -25,6 +26,7 @@ from __future__ import annotations
 
 import contextlib
 import signal
+import sys
 import threading
 
 __all__ = ["EXIT_FAILURE", "EXIT_INTERRUPTED", "EXIT_TERMINATED", "Interrupted",
@@ -75,11 +77,19 @@ def sigterm_as_interrupt():
         yield
         return
     old = {s: signal.signal(s, _raise) for s in (signal.SIGTERM, signal.SIGINT)}
+    old_hook = sys.unraisablehook
+
+    def hook(info):  # a recorded interrupt, discarded by a callback: no report
+        if not isinstance(info.exc_value, Interrupted):
+            old_hook(info)
+
+    sys.unraisablehook = hook
     try:
         yield
     finally:
         for s, h in old.items():
             signal.signal(s, h)
+        sys.unraisablehook = old_hook
         _PENDING.clear()
 
 

@@ -28,8 +28,8 @@ from ._cache import CACHE_HELP, enable_compile_cache
 from ..config.io import load_config
 from .._outlock import LOCK_NAME, out_lock
 from .._userpaths import prepare_out_dir
-from .._signals import (EXIT_FAILURE, check_interrupt, interrupt_message, interrupt_status,
-                       sigterm_as_interrupt)
+from .._signals import (EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_TERMINATED, check_interrupt,
+                        interrupt_message, interrupt_status, sigterm_as_interrupt)
 
 COMMANDS = ("simulate", "montecarlo", "tune", "compare", "scenarios", "controllers", "animate",
             "manoeuvre", "identify")
@@ -148,6 +148,20 @@ def main(argv=None) -> int:
         return EXIT_FAILURE
 
 
+def run() -> None:
+    """The ``auvjax`` program (``python -m auvjax``, the console script): :func:`main`,
+    then exit with its status. After Ctrl-C or SIGTERM the process ends at once
+    (``os._exit``, its outputs and lock already dealt with): an interrupt that lands in
+    XLA's compilation can leave JAX's runtime in a state that crashes the interpreter's
+    finalisation (a segmentation fault, status 139, instead of 130)."""
+    status = main()
+    if status in (EXIT_INTERRUPTED, EXIT_TERMINATED):
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(status)
+    sys.exit(status)
+
+
 #: ``errno`` values of an ``OSError`` that the machine, not the program, caused.
 _ENVIRONMENT_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EACCES, errno.EPERM, errno.EROFS,
                        errno.EIO, errno.EMFILE, errno.ENFILE, errno.ENOMEM}
@@ -169,4 +183,4 @@ def environment_failure(exc: BaseException):
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    run()

@@ -15,7 +15,7 @@ import tomllib
 from typing import Any, Iterable
 
 from .._errors import ConfigError
-from .._checks import check_value
+from .._checks import check_seed, check_value
 from .build import build_controller, build_scenario, navigation_from_sections
 from .registry import CONTROLLERS, check_controller_section
 from .scenarios import scenario_file
@@ -139,6 +139,9 @@ def load_config(files: Iterable = (), overrides: Iterable[str] = (), doc: dict |
     sections["controller"] = check_controller_section(given.get("controller", {}),
                                                       sections["sim"])
     sections = {k: sections[k] for k in SCHEMA}  # the schema's order
+    for section, table in sections.items():  # seeds: checked whichever command runs
+        if "seed" in table:
+            check_seed(f"{section}.seed", table["seed"])
     scenario, sim = build_scenario(sections)
     # the controller's own bounds on its parameters, before anything is traced
     controller, params = build_controller(sections, scenario, sim=sim)
