@@ -1,7 +1,8 @@
 """The 6-DOF model (auvjax.sixdof): its restriction to the 3-DOF model (1)-(2), energy
 invariants with RK4's order, the structure of M and C, REMUS 100 against a published
-turn rate, float32/float64 agreement, gradients at rest, the pitch-singularity status and
-the [vehicle6] loader (docs/sixdof.md)."""
+turn rate (at constant depth), float32/float64 agreement, gradients at rest, the
+pitch-singularity status, the [vehicle6] loader, the autopilots (trim, linear stability)
+and alos3d-pid following a helix and a dive profile (docs/sixdof.md)."""
 
 import dataclasses
 import math
@@ -217,7 +218,7 @@ def test_depth_hold_stabilises_the_vertical_plane():
 
     vertical = [2, 4, 8, 10, 13]  # z, theta, w, q, delta_s in the flattened state
     for hold, stable in ((True, True), (False, False)):
-        A = np.asarray(jax.jacfwd(lambda v: closed(v, hold))(flat))
+        A = np.asarray(jax.jit(jax.jacfwd(lambda v: closed(v, hold)))(flat))
         growth = np.linalg.eigvals(A[np.ix_(vertical, vertical)]).real.max()
         assert (growth < 0) == stable, (hold, growth)
 
@@ -327,3 +328,69 @@ def test_vehicle6_toml(tmp_path):
     path.write_text("[vehicle]\nm = 1.0\n")
     with pytest.raises(ValueError, match=r"no \[vehicle6\] section"):
         s6.load_vehicle6(path)
+
+
+def test_trim_shaft_speed_balances_the_drag():
+    """The closed-form trim shaft speed equals the bisection on the propeller's thrust."""
+    act = s6.Actuators6()
+    for U in (0.8, 1.5, 2.2):
+        n = float(s6.trim_shaft_speed(act.propeller, REMUS, U))
+        assert n == pytest.approx(_straight_shaft_speed(act, REMUS, U), rel=1e-12)
+
+
+def test_autopilots_stabilise_the_straight_run():
+    """Heading, pitch and speed loops on REMUS at 1.5 m/s, references zero: the closed
+    loop linearised at the trim (plant, fin servos, integrators) is asymptotically stable
+    in every state but the position, which nothing feeds back (the open loop has a yaw
+    and a pitch mode in the right half-plane)."""
+    gains, act = s6.AutopilotGains(), s6.Actuators6()
+    U = 1.5
+    zero = jnp.asarray(0.0)
+    ref = s6.Reference6(zero, zero, zero, zero, jnp.asarray(U))
+    x0 = (_start()._replace(body=s6.State6(jnp.zeros(6), jnp.asarray([U, 0, 0, 0, 0, 0.0]))),
+          s6.AutopilotState(zero, zero, zero))
+    flat, unflatten = jax.flatten_util.ravel_pytree(x0)
+
+    def closed(vec):
+        x, z = unflatten(vec)
+        cmd, z_dot = s6.autopilot(gains, act, REMUS, x, z, ref)
+        return jax.flatten_util.ravel_pytree((s6.plant_rhs(REMUS, act, x, cmd), z_dot))[0]
+
+    A = np.asarray(jax.jit(jax.jacfwd(closed))(flat))
+    keep = np.arange(3, flat.shape[0])  # all but x, y, z
+    growth = np.linalg.eigvals(A[np.ix_(keep, keep)]).real.max()
+    assert growth < 0, growth
+
+
+@jax.jit
+def _alos_run(path, x0):
+    """400 s of ``alos3d-pid`` on REMUS 100 along ``path`` (dt 0.05 s, saved every 1 s)."""
+    ctrl = s6.ALOS3D()
+    return s6.simulate6(REMUS, s6.Actuators6(), ctrl, ctrl.default_params(), path, x0, 0.0,
+                        0.05, 8000, save_every=20)
+
+
+def _start_at(position, heading):
+    return s6.PlantState6(
+        s6.State6(jnp.asarray([*position, 0.0, 0.0, heading]), jnp.asarray([1.5, 0, 0, 0, 0, 0.0])),
+        (jnp.asarray(0.0), jnp.asarray(0.0)))
+
+
+@pytest.mark.parametrize("case", ["helix", "dive"])
+def test_alos3d_follows_the_helix_and_the_dive(case):
+    """From a few metres off the path, without current: the late 3-D cross-track error
+    (the last 100 s of 400 s) is at most 0.1 m, and the target point keeps up (along-track
+    error small)."""
+    if case == "helix":  # radius 30 m, descending 1 m per radian (climb -1.9 deg)
+        path = s6.Helix(x_c=0.0, y_c=0.0, z0=10.0, radius=30.0, rise=1.0, direction=1.0)
+        x0 = _start_at((33.0, -5.0, 12.0), math.pi / 2)
+    else:  # down 10 m and up 7 m, steepest 18 deg
+        path = s6.DiveProfile(heading=0.3, z0=5.0, depths=(15.0, 8.0), at=(80.0, 220.0), width=15.0)
+        x0 = _start_at((-3.0, 4.0, 3.0), 0.0)
+    run = _alos_run(path, x0)
+    late = np.asarray(run.t) > 300.0
+    ct = np.asarray(s6.cross_track3(run.errors))
+    assert np.all(np.isfinite(ct))
+    assert ct[late].max() <= 0.1, ct[late].max()
+    assert np.abs(np.asarray(run.errors.along)[late]).max() <= 0.1
+    assert int(s6.status6(jax.tree_util.tree_map(lambda a: a[-1], run.state.plant.body))) == 0

@@ -1,7 +1,8 @@
 """6-DOF torpedo AUV: REMUS 100 with published coefficients, its actuators, the
 equations of motion of Fossen (2021, Chs. 2-8) as a pure JAX ODE with RK4, and 3-D
-paths with their target frames (docs/sixdof.md). Standalone: not yet a
-:class:`auvjax.Plant` of the simulator.
+paths with their target frames, a closed loop with a controller protocol of its own,
+the heading/pitch/speed autopilots and the 3-D adaptive LOS baseline ``alos3d-pid``
+(docs/sixdof.md). Standalone: not yet a :class:`auvjax.Plant` of the simulator.
 """
 
 from .actuators import Actuators6 as Actuators6
@@ -53,3 +54,17 @@ from .paths import TargetFrame as TargetFrame
 from .paths import errors3 as errors3
 from .paths import frenet_frame as frenet_frame
 from .paths import target_frame as target_frame
+from .autopilots import AutopilotGains as AutopilotGains
+from .autopilots import AutopilotState as AutopilotState
+from .autopilots import Reference6 as Reference6
+from .autopilots import autopilot as autopilot
+from .autopilots import trim_shaft_speed as trim_shaft_speed
+from .loop import Loop6 as Loop6
+from .loop import Output6 as Output6
+from .loop import Run6 as Run6
+from .loop import closed_loop_rhs as closed_loop_rhs
+from .loop import cross_track3 as cross_track3
+from .loop import simulate6 as simulate6
+from .alos3d import ALOS3D as ALOS3D
+from .alos3d import ALOS3DParams as ALOS3DParams
+from .alos3d import ALOS3DState as ALOS3DState
