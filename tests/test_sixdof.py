@@ -5,6 +5,7 @@ pitch-singularity status, the [vehicle6] loader, the autopilots (trim, linear st
 and alos3d-pid following a helix and a dive profile (docs/sixdof.md)."""
 
 import dataclasses
+import functools
 import math
 
 import jax
@@ -266,9 +267,10 @@ def test_float32_agrees_with_float64():
         d = s6.plant_rhs(REMUS, act, x, cmd)
         return jnp.concatenate([d.body.eta, d.body.nu, jnp.stack(d.delta)])
 
-    r64 = jax.vmap(rates)(st, cmd)
+    batched = jax.jit(jax.vmap(rates))
+    r64 = batched(st, cmd)
     cast = lambda t: jax.tree_util.tree_map(lambda a: a.astype(jnp.float32), t)
-    r32 = jax.vmap(rates)(cast(st), cast(cmd))
+    r32 = batched(cast(st), cast(cmd))
     assert r32.dtype == jnp.float32
     span = np.abs(np.asarray(r64)).max(axis=0)
     assert np.all(np.abs(np.asarray(r32, float) - np.asarray(r64)) <= 1e-4 * span)
@@ -281,10 +283,11 @@ def test_gradients_finite_at_rest():
                                            efficiency=aj.LateralThruster(u_half=1.0)))
     x = s6.PlantState6(s6.State6(jnp.zeros(6), jnp.zeros(6)), (jnp.asarray(0.0), jnp.asarray(0.0)))
     cmd = s6.Controls6(*(jnp.asarray(c) for c in (0.0, 0.0, 0.0, 5.0, -5.0)))
-    jac = jax.jacfwd(lambda x, v, c: s6.plant_rhs(v, act, x, c), argnums=(0, 1, 2))(x, REMUS, cmd)
+    jac = jax.jit(jax.jacfwd(lambda x, v, c: s6.plant_rhs(v, act, x, c), argnums=(0, 1, 2)))(
+        x, REMUS, cmd)
     leaves = jax.tree_util.tree_leaves(jac)
     assert leaves and all(np.all(np.isfinite(np.asarray(l))) for l in leaves)
-    g = jax.grad(lambda nu: jnp.sum(s6.actuator_forces(act, nu, cmd) ** 2))(jnp.zeros(6))
+    g = jax.jit(jax.grad(lambda nu: jnp.sum(s6.actuator_forces(act, nu, cmd) ** 2)))(jnp.zeros(6))
     assert np.all(np.isfinite(np.asarray(g)))
 
 
@@ -363,11 +366,16 @@ def test_autopilots_stabilise_the_straight_run():
 
 
 @jax.jit
-def _alos_run(path, x0):
-    """400 s of ``alos3d-pid`` on REMUS 100 along ``path`` (dt 0.05 s, saved every 1 s)."""
+def _alos_run(path, x0, current):
+    """400 s of ``alos3d-pid`` on REMUS 100 along ``path`` in the NED ``current`` (3,)
+    (dt 0.05 s, saved every 1 s): one program per path type, with or without current."""
     ctrl = s6.ALOS3D()
     return s6.simulate6(REMUS, s6.Actuators6(), ctrl, ctrl.default_params(), path, x0, 0.0,
-                        0.05, 8000, save_every=20)
+                        0.05, 8000, save_every=20, current=current)
+
+
+HELIX = s6.Helix(x_c=0.0, y_c=0.0, z0=10.0, radius=30.0, rise=1.0, direction=1.0)
+DIVE = s6.DiveProfile(heading=0.3, z0=5.0, depths=(15.0, 8.0), at=(80.0, 220.0), width=15.0)
 
 
 def _start_at(position, heading):
@@ -382,15 +390,75 @@ def test_alos3d_follows_the_helix_and_the_dive(case):
     (the last 100 s of 400 s) is at most 0.1 m, and the target point keeps up (along-track
     error small)."""
     if case == "helix":  # radius 30 m, descending 1 m per radian (climb -1.9 deg)
-        path = s6.Helix(x_c=0.0, y_c=0.0, z0=10.0, radius=30.0, rise=1.0, direction=1.0)
-        x0 = _start_at((33.0, -5.0, 12.0), math.pi / 2)
+        path, x0 = HELIX, _start_at((33.0, -5.0, 12.0), math.pi / 2)
     else:  # down 10 m and up 7 m, steepest 18 deg
-        path = s6.DiveProfile(heading=0.3, z0=5.0, depths=(15.0, 8.0), at=(80.0, 220.0), width=15.0)
-        x0 = _start_at((-3.0, 4.0, 3.0), 0.0)
-    run = _alos_run(path, x0)
+        path, x0 = DIVE, _start_at((-3.0, 4.0, 3.0), 0.0)
+    run = _alos_run(path, x0, jnp.zeros(3))
     late = np.asarray(run.t) > 300.0
     ct = np.asarray(s6.cross_track3(run.errors))
     assert np.all(np.isfinite(ct))
     assert ct[late].max() <= 0.1, ct[late].max()
     assert np.abs(np.asarray(run.errors.along)[late]).max() <= 0.1
     assert int(s6.status6(jax.tree_util.tree_map(lambda a: a[-1], run.state.plant.body))) == 0
+
+
+@pytest.mark.parametrize("current", [(0.0, 0.3, 0.0), (0.3, 0.0, 0.0)], ids=["cross", "along"])
+def test_alos3d_on_the_dive_in_a_current(current):
+    """A constant 0.3 m/s current across or along the dive profile's straight track: the
+    adaptive crab angle and angle of attack take it up, late 3-D cross-track <= 0.1 m
+    (Fossen & Aguiar's setting: straight legs, constant current). On the helix the crab
+    angle the current needs turns with the path and ALOS leaves about a metre
+    (docs/sixdof.md)."""
+    run = _alos_run(DIVE, _start_at((-3.0, 4.0, 3.0), 0.0), jnp.asarray(current))
+    ct = np.asarray(s6.cross_track3(run.errors))
+    assert ct[np.asarray(run.t) > 300.0].max() <= 0.1, ct[np.asarray(run.t) > 300.0].max()
+
+
+def test_current_restricted_to_the_plane_is_the_3dof_current_model():
+    """Planar states of the 3-DOF vehicle in a horizontal current: the 6-DOF rates are
+    the 3-DOF model's, ``nu_dot = (2)(nu - nu_c) + (r v_c, -r u_c, 0)`` (Fossen Sec.
+    10.3, the form of auvjax.RealisticPlant), to 1e-12."""
+    xyp, uvr, tau = _planar_states(jax.random.key(5), 300)
+    cur = jnp.asarray([0.4, -0.25, 0.0])
+    vp = aj.VehicleParams()
+
+    def three(xyp, uvr, tau):
+        c, s = jnp.cos(xyp[2]), jnp.sin(xyp[2])
+        u_c, v_c = c * cur[0] + s * cur[1], -s * cur[0] + c * cur[1]
+        r = uvr[2]
+        a = aj.body_accelerations(vp, uvr[0] - u_c, uvr[1] - v_c, r, *tau)
+        return jnp.stack([a[0] + r * v_c, a[1] - r * u_c, a[2]])
+
+    ref = jax.vmap(three)(xyp, uvr, tau)
+    d = jax.vmap(lambda s, t: s6.rhs(PLANAR, s, t, cur))(_embed(xyp, uvr), _tau6(tau))
+    mine = jnp.stack([d.nu[:, 0], d.nu[:, 1], d.nu[:, 5]], -1)
+    np.testing.assert_allclose(mine, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
+    assert np.abs(np.asarray(d.nu[:, 2:5])).max() == 0.0
+
+
+def test_a_run_in_a_current_is_the_still_water_run_drifting():
+    """REMUS with fixed commands, started with the same velocity through the water in
+    still water and in a constant 3-D current v_c: the positions differ by v_c t and the
+    attitude and the velocity through the water agree, up to RK4's error, which falls
+    as dt^4."""
+    act = s6.Actuators6()
+    cmd = s6.Controls6(*(jnp.asarray(c) for c in (0.05, -0.03, 18.0, 0.0, 0.0)))
+    vc = jnp.asarray([0.2, -0.3, 0.1])
+    x0 = s6.PlantState6(s6.State6(jnp.asarray([1.0, 2, 5, 0.1, -0.05, 0.3]),
+                                  jnp.asarray([1.2, 0.1, -0.05, 0.2, 0.05, -0.1])),
+                        (jnp.asarray(0.0), jnp.asarray(0.0)))
+    moved = x0._replace(body=x0.body._replace(nu=x0.body.nu + s6.current_body(x0.body.eta, vc)))
+
+    @functools.partial(jax.jit, static_argnums=1)
+    def gap(dt, n):
+        still = lambda t, x: s6.plant_rhs(REMUS, act, x, cmd)
+        drift = lambda t, x: s6.plant_rhs(REMUS, act, x, cmd, vc)
+        a, _ = s6.integrate(still, x0, dt, n, save=False)
+        b, _ = s6.integrate(drift, moved, dt, n, save=False)
+        shift = jnp.concatenate([vc * dt * n, jnp.zeros(3)])
+        nu_r = s6.relative_velocity(b.body, vc)
+        return jnp.maximum(jnp.abs(b.body.eta - shift - a.body.eta).max(),
+                           jnp.abs(nu_r - a.body.nu).max())
+
+    g = np.array([float(gap(dt, n)) for dt, n in ((0.05, 400), (0.025, 800))])  # 20 s
+    assert g[1] < 1e-6 and g[0] / g[1] > 12.0, g  # RK4's error, order ~4

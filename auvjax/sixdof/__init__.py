@@ -30,6 +30,8 @@ from .rhs import STATUS6 as STATUS6
 from .rhs import PlantState6 as PlantState6
 from .rhs import State6 as State6
 from .rhs import body_acceleration as body_acceleration
+from .rhs import current_body as current_body
+from .rhs import relative_velocity as relative_velocity
 from .rhs import integrate as integrate
 from .rhs import plant_rhs as plant_rhs
 from .rhs import rhs as rhs

@@ -53,25 +53,29 @@ class Run6(NamedTuple):
     errors: Errors3
 
 
-def closed_loop_rhs(vehicle: Vehicle6, act: Actuators6, controller, params, path):
-    """``f(t, s)`` of the closed loop, ``s`` a :class:`Loop6`."""
+def closed_loop_rhs(vehicle: Vehicle6, act: Actuators6, controller, params, path,
+                    current=None):
+    """``f(t, s)`` of the closed loop, ``s`` a :class:`Loop6`; the plant in the NED
+    current ``current`` (3,) [m/s] (``None``: still water), which the controller is not
+    told."""
     def f(t, s: Loop6) -> Loop6:
         out = controller(t, s.plant, s.eta, s.ctrl, path, params, vehicle, act)
-        return Loop6(plant_rhs(vehicle, act, s.plant, out.controls), out.eta_dot, out.state_dot)
+        return Loop6(plant_rhs(vehicle, act, s.plant, out.controls, current), out.eta_dot,
+                     out.state_dot)
     return f
 
 
 def simulate6(vehicle: Vehicle6, act: Actuators6, controller, params, path, x0: PlantState6,
-              eta0, dt, n_steps: int, save_every: int = 1) -> Run6:
+              eta0, dt, n_steps: int, save_every: int = 1, current=None) -> Run6:
     """``n_steps`` RK4 steps of ``dt`` [s] of the closed loop from the plant state ``x0``
     and the path parameter ``eta0``, the controller's state from ``controller.init``;
     the state saved every ``save_every`` steps (``n_steps`` a multiple of it; both
-    static)."""
+    static); ``current``: a constant NED current (3,) [m/s] or ``None``."""
     if n_steps % save_every:
         raise ValueError(f"n_steps ({n_steps}) must be a multiple of save_every ({save_every})")
     dtype = jnp.result_type(x0.body.eta.dtype, float)
     s0 = Loop6(x0, jnp.asarray(eta0, dtype), controller.init(params, dtype))
-    f = closed_loop_rhs(vehicle, act, controller, params, path)
+    f = closed_loop_rhs(vehicle, act, controller, params, path, current)
 
     def chunk(carry, _):
         t, s = carry

@@ -6,6 +6,19 @@ State: ``eta = (x, y, z, phi, theta, psi)`` and ``nu = (u, v, w, p, q, r)``, 12 
 With actuators the fin angles are two more states (:class:`PlantState6`), moved by the
 servo of :mod:`auvjax.sixdof.actuators`. Every function is pure: jit, vmap and grad
 apply.
+
+An ocean current, constant and irrotational, of NED velocity ``v_c`` [m/s] (optional
+``current`` argument): the hydrodynamic, Coriolis and actuator terms act on the velocity
+through the water ``nu_r = nu - nu_c``, ``nu_c = (R^T v_c, 0, 0, 0)``, and
+
+    M nu_r_dot + C(nu_r) nu_r + D(nu_r) nu_r + g(eta) = tau(nu_r),
+    nu_dot = nu_r_dot + (-omega x R^T v_c, 0),
+
+(Fossen 2021, Sec. 10.3: the rigid-body terms may be written in ``nu_r`` because
+``d/dt (R^T v_c) + omega x R^T v_c = 0`` for a constant current; the 3-DOF form of
+:class:`auvjax.RealisticPlant`). So a run in the current is the still-water run seen from
+a frame drifting with it. Without ``current`` the equations are the still-water ones,
+evaluated as before.
 """
 
 from __future__ import annotations
@@ -16,12 +29,12 @@ import jax
 import jax.numpy as jnp
 
 from .actuators import Actuators6, Controls6, actuator_forces, fin_rates
-from .kinematics import eta_dot, pitch_singular
+from .kinematics import eta_dot, pitch_singular, rotation
 from .kinetics import coriolis, hydrodynamic_forces, mass_matrix, restoring
 from .vehicle import Vehicle6
 
 __all__ = ["State6", "PlantState6", "body_acceleration", "rhs", "plant_rhs", "rk4_step",
-           "integrate", "STATUS6", "status6"]
+           "integrate", "STATUS6", "status6", "current_body", "relative_velocity"]
 
 #: Status of a 6-DOF run: 0 ``ok``, 1 ``non_finite``, 2 ``pitch_singular`` (the Euler
 #: angles reached ``|cos theta| < COS_THETA_MIN``).
@@ -43,26 +56,48 @@ class PlantState6(NamedTuple):
     delta: tuple
 
 
-def body_acceleration(v: Vehicle6, state: State6, tau):
-    """``nu_dot = M^{-1} (tau + tau_hyd(nu) - C(nu) nu - g(eta))`` [m/s^2, rad/s^2];
-    ``tau`` (6,) the external forces [N, N m]."""
+def current_body(eta, current):
+    """``nu_c``: the NED current ``current`` (3,) [m/s] in body axes, padded with zero
+    angular velocity, (6,)."""
+    R = rotation(eta[3], eta[4], eta[5])
+    return jnp.concatenate([R.T @ jnp.asarray(current, eta.dtype), jnp.zeros(3, eta.dtype)])
+
+
+def relative_velocity(state: State6, current=None):
+    """``nu_r = nu - nu_c``, the velocity through the water (``nu`` without a current)."""
+    return state.nu if current is None else state.nu - current_body(state.eta, current)
+
+
+def body_acceleration(v: Vehicle6, state: State6, tau, current=None):
+    """``nu_dot = M^{-1} (tau + tau_hyd(nu_r) - C(nu_r) nu_r - g(eta)) + nu_c_dot``
+    [m/s^2, rad/s^2] (module docstring; ``nu_r = nu``, ``nu_c_dot = 0`` without a
+    current); ``tau`` (6,) the external forces [N, N m], ``current`` the NED current
+    (3,) [m/s] or ``None``."""
     M = mass_matrix(v, state.nu.dtype)
-    f = tau + hydrodynamic_forces(v, state.nu) - coriolis(M, state.nu) @ state.nu \
-        - restoring(v, state.eta)
-    return jnp.linalg.solve(M, f)
+    nu_r = relative_velocity(state, current)
+    f = tau + hydrodynamic_forces(v, nu_r) - coriolis(M, nu_r) @ nu_r - restoring(v, state.eta)
+    acc = jnp.linalg.solve(M, f)
+    if current is None:
+        return acc
+    nu_c = current_body(state.eta, current)
+    return acc + jnp.concatenate([-jnp.cross(state.nu[3:], nu_c[:3]), jnp.zeros_like(nu_c[3:])])
 
 
-def rhs(v: Vehicle6, state: State6, tau) -> State6:
-    """The 12-state rates ``(J(eta) nu, nu_dot)`` under external forces ``tau`` (6,)."""
-    return State6(eta_dot(state.eta, state.nu), body_acceleration(v, state, tau))
+def rhs(v: Vehicle6, state: State6, tau, current=None) -> State6:
+    """The 12-state rates ``(J(eta) nu, nu_dot)`` under external forces ``tau`` (6,) and
+    the NED current ``current`` (3,) [m/s] (``None``: still water)."""
+    return State6(eta_dot(state.eta, state.nu), body_acceleration(v, state, tau, current))
 
 
-def plant_rhs(v: Vehicle6, act: Actuators6, x: PlantState6, cmd: Controls6) -> PlantState6:
+def plant_rhs(v: Vehicle6, act: Actuators6, x: PlantState6, cmd: Controls6,
+              current=None) -> PlantState6:
     """Rates of the vehicle with its actuators under the commands ``cmd`` (fin angles
-    commanded to the servo, shaft speed and tunnel thrusts applied as given)."""
+    commanded to the servo, shaft speed and tunnel thrusts applied as given), in the NED
+    current ``current`` (3,) [m/s] or still water (``None``); the actuators act on the
+    velocity through the water."""
     applied = cmd._replace(delta_r=x.delta[0], delta_s=x.delta[1])
-    tau = actuator_forces(act, x.body.nu, applied)
-    return PlantState6(rhs(v, x.body, tau),
+    tau = actuator_forces(act, relative_velocity(x.body, current), applied)
+    return PlantState6(rhs(v, x.body, tau, current),
                        fin_rates(act.fins, x.delta, (cmd.delta_r, cmd.delta_s)))
 
 
