@@ -462,3 +462,29 @@ def test_a_run_in_a_current_is_the_still_water_run_drifting():
 
     g = np.array([float(gap(dt, n)) for dt, n in ((0.05, 400), (0.025, 800))])  # 20 s
     assert g[1] < 1e-6 and g[0] / g[1] > 12.0, g  # RK4's error, order ~4
+
+
+@pytest.mark.parametrize("change, match", [
+    (lambda a: a._replace(fins=a.fins._replace(max_angle=0.0)), r"actuators6\.fins\.max_angle must be > 0"),
+    (lambda a: a._replace(fins=a.fins._replace(max_angle=-0.1)), r"actuators6\.fins\.max_angle must be > 0"),
+    (lambda a: a._replace(fins=a.fins._replace(max_rate=0.0)), r"actuators6\.fins\.max_rate must be > 0"),
+    (lambda a: a._replace(fins=a.fins._replace(T_servo=float("nan"))), r"actuators6\.fins\.T_servo must be a number"),
+    (lambda a: a._replace(propeller=a.propeller._replace(n_max=-1.0)), r"actuators6\.propeller\.n_max must be > 0"),
+    (lambda a: a._replace(tunnels=a.tunnels._replace(max_lateral=-5.0)), r"actuators6\.tunnels\.max_lateral must be >= 0"),
+    (lambda a: a._replace(tunnels=a.tunnels._replace(efficiency=aj.LateralThruster(eta_min=1.5))),
+     r"actuators6\.tunnels\.efficiency\.eta_min must be in \[0, 1\]"),
+])
+def test_bad_actuators_refused_naming_the_key(change, match):
+    s6.check_actuators6(s6.Actuators6())
+    with pytest.raises(ValueError, match=match):
+        s6.check_actuators6(change(s6.Actuators6()))
+
+
+@pytest.mark.parametrize("field, value, match", [
+    ("delta_h", 0.0, r"alos3d\.delta_h must be > 0"), ("U_d", -1.0, r"alos3d\.U_d must be > 0"),
+    ("gamma_v", -0.1, r"alos3d\.gamma_v must be >= 0"), ("k_s", float("inf"), r"alos3d\.k_s must be a finite"),
+])
+def test_bad_alos3d_parameters_refused_naming_the_key(field, value, match):
+    s6.check_alos3d(s6.ALOS3DParams())
+    with pytest.raises(ValueError, match=match):
+        s6.check_alos3d(s6.ALOS3DParams()._replace(**{field: value}))

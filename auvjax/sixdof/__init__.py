@@ -11,6 +11,7 @@ from .actuators import Fins as Fins
 from .actuators import Propeller as Propeller
 from .actuators import Tunnels as Tunnels
 from .actuators import actuator_forces as actuator_forces
+from .actuators import check_actuators6 as check_actuators6
 from .actuators import fin_angles as fin_angles
 from .actuators import fin_rates as fin_rates
 from .actuators import propeller_forces as propeller_forces
@@ -70,3 +71,4 @@ from .loop import simulate6 as simulate6
 from .alos3d import ALOS3D as ALOS3D
 from .alos3d import ALOS3DParams as ALOS3DParams
 from .alos3d import ALOS3DState as ALOS3DState
+from .alos3d import check_alos3d as check_alos3d

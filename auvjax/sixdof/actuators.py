@@ -30,7 +30,7 @@ from .._numerics import sat
 from ..plants import LateralThruster, lateral_efficiency
 
 __all__ = ["Fins", "Propeller", "Tunnels", "Actuators6", "Controls6", "fin_angles",
-           "fin_rates", "propeller_forces", "actuator_forces", "RHO"]
+           "fin_rates", "propeller_forces", "actuator_forces", "check_actuators6", "RHO"]
 
 #: Density of sea water [kg/m^3] (Prestero 2001's value).
 RHO = 1030.0
@@ -163,3 +163,37 @@ def actuator_forces(act: Actuators6, nu, controls: Controls6, rho=RHO):
     Y, Z = Y_f + Y_t, Z_f + Z_t
     return jnp.stack([X_p, Y, Z, K_p, -fins.x_fin * Z_f - tun.x_vertical * Z_t,
                       fins.x_fin * Y_f + tun.x_lateral * Y_t])
+
+
+def _number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and not math.isnan(value)
+
+
+def check_actuators6(act: Actuators6, prefix: str = "actuators6") -> None:
+    """``ValueError`` naming ``<prefix>.<group>.<field>`` unless ``act`` is valid, before
+    any tracing: numbers (not NaN); fin ``max_angle``, ``max_rate``, ``T_servo`` > 0
+    (``max_rate`` may be ``inf``); propeller ``D``, ``n_max``, ``J_max`` > 0; tunnel
+    limits >= 0; the tunnels' efficiency ``exponent > 0``, ``eta_min`` in [0, 1]."""
+    groups = (("fins", act.fins), ("propeller", act.propeller), ("tunnels", act.tunnels),
+              ("tunnels.efficiency", act.tunnels.efficiency))
+    for group, nt in groups:
+        for name, value in zip(nt._fields, nt):
+            if group == "tunnels" and name == "efficiency":
+                continue
+            if not _number(value):
+                raise ValueError(f"{prefix}.{group}.{name} must be a number, got {value!r}")
+    rules = (("fins", "max_angle", act.fins.max_angle, "> 0", lambda x: 0 < x < math.inf),
+             ("fins", "max_rate", act.fins.max_rate, "> 0", lambda x: x > 0),
+             ("fins", "T_servo", act.fins.T_servo, "> 0", lambda x: 0 < x < math.inf),
+             ("propeller", "D", act.propeller.D, "> 0", lambda x: 0 < x < math.inf),
+             ("propeller", "n_max", act.propeller.n_max, "> 0", lambda x: x > 0),
+             ("propeller", "J_max", act.propeller.J_max, "> 0", lambda x: 0 < x < math.inf),
+             ("tunnels", "max_lateral", act.tunnels.max_lateral, ">= 0", lambda x: x >= 0),
+             ("tunnels", "max_vertical", act.tunnels.max_vertical, ">= 0", lambda x: x >= 0),
+             ("tunnels.efficiency", "exponent", act.tunnels.efficiency.exponent, "> 0",
+              lambda x: 0 < x < math.inf),
+             ("tunnels.efficiency", "eta_min", act.tunnels.efficiency.eta_min, "in [0, 1]",
+              lambda x: 0 <= x <= 1))
+    for group, name, value, want, ok in rules:
+        if not ok(value):
+            raise ValueError(f"{prefix}.{group}.{name} must be {want}, got {value}")

@@ -24,6 +24,7 @@ tangent), and the autopilots get the path's turn and pitch rates as feed-forward
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import NamedTuple
 
 import jax.numpy as jnp
@@ -35,7 +36,7 @@ from .kinematics import rotation
 from .loop import Output6
 from .paths import errors3, target_frame
 
-__all__ = ["ALOS3DParams", "ALOS3DState", "ALOS3DSignals", "ALOS3D"]
+__all__ = ["ALOS3DParams", "ALOS3DState", "ALOS3DSignals", "ALOS3D", "check_alos3d"]
 
 
 class ALOS3DParams(NamedTuple):
@@ -54,6 +55,18 @@ class ALOS3DParams(NamedTuple):
     gamma_v: float = 0.002
     k_s: float = 1.0
     autopilot: AutopilotGains = AutopilotGains()
+
+
+def check_alos3d(params: ALOS3DParams, prefix: str = "alos3d") -> None:
+    """``ValueError`` naming ``<prefix>.<field>`` unless the guidance parameters are
+    finite with ``U_d, delta_h, delta_v > 0`` and ``gamma_h, gamma_v, k_s >= 0``."""
+    for name in ("U_d", "delta_h", "delta_v", "gamma_h", "gamma_v", "k_s"):
+        value = getattr(params, name)
+        if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+            raise ValueError(f"{prefix}.{name} must be a finite number, got {value!r}")
+        positive = name in ("U_d", "delta_h", "delta_v")
+        if (value <= 0) if positive else (value < 0):
+            raise ValueError(f"{prefix}.{name} must be {'> 0' if positive else '>= 0'}, got {value}")
 
 
 class ALOS3DState(NamedTuple):
