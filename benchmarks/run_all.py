@@ -17,8 +17,9 @@ Sections (``--only``; default: baselines, simulate, montecarlo):
   a repeat; the tables give medians and the min-max spread.
 - ``horizon``: the Numba loop over the first 10 s against the whole 150 s run.
 - ``simulate``: wall time of ``auvjax simulate`` (the paper, 150 s), three runs in a row.
-- ``montecarlo``: ``auvjax montecarlo --n 10000`` (150 s, default precision): wall time,
-  compile, throughput, peak RSS.
+- ``montecarlo``: ``auvjax montecarlo --n 10000`` (150 s, default precision): wall time
+  with its default figures and with ``--no-figures`` (three pairs, medians), compile,
+  throughput, peak RSS.
 - ``core``: ``bench_core.py`` (single run, compile, gradient).
 - ``envelope``: ``envelope.py --n 10000`` (writes results/envelope.{json,png} itself).
 - ``cli``: ``bench_cli.py`` (``auvjax simulate`` without and with the compilation
@@ -297,19 +298,36 @@ def section_simulate(a) -> dict:
 
 
 def section_montecarlo(a) -> dict:
-    out = tempfile.mkdtemp(prefix="run_all_mc_")
+    """The command with its default figures and with ``--no-figures``, alternately
+    (three pairs): the medians, and the figures' cost as the median of the pairs'
+    differences (a pair runs back to back, so the machine's load is shared)."""
     n = 64 if a.quick else a.mc_n
-    cmd = [sys.executable, "-m", "auvjax", "montecarlo", "--n", str(n), "--seed", "0",
-           "--out", out, "--no-progress"]
+    base = [sys.executable, "-m", "auvjax", "montecarlo", "--n", str(n), "--seed", "0",
+            "--no-progress"]
     if a.quick:
-        cmd += ["--set", "sim.horizon=2.0", "--no-figures"]
-    r = _run_cmd(cmd, _env())
-    with open(os.path.join(out, "summary.json")) as fh:
-        s = json.load(fh)
+        base += ["--set", "sim.horizon=2.0"]
+    pairs, summaries = [], []
+    for _ in range(1 if a.quick else 3):
+        pair = {}
+        for kind, extra in (("figures", []), ("no_figures", ["--no-figures"])):
+            out = tempfile.mkdtemp(prefix="run_all_mc_")
+            r = _run_cmd(base + extra + ["--out", out], _env())
+            with open(os.path.join(out, "summary.json")) as fh:
+                summaries.append(json.load(fh))
+            pair[kind] = dict(wall_s=r["wall_s"], peak_rss_mib=r["peak_rss_mib"],
+                              job_figures_s=summaries[-1].get("figures_s"), cmd=r["cmd"])
+        pairs.append(pair)
+    med = statistics.median
+    s = summaries[0]
     keep = ("n", "precision", "devices", "compile_s", "wall_s", "throughput_steps_per_s",
             "peak_rss_mib", "status_counts", "horizon", "dt", "chunk")
-    return dict(n=n, command_wall_s=r["wall_s"], child_peak_rss_mib=r["peak_rss_mib"],
-                summary={k: s.get(k) for k in keep}, cmd=r["cmd"])
+    return dict(n=n, pairs=pairs,
+                command_wall_s=med([p["figures"]["wall_s"] for p in pairs]),
+                no_figures_wall_s=med([p["no_figures"]["wall_s"] for p in pairs]),
+                figures_cost_s=med([p["figures"]["wall_s"] - p["no_figures"]["wall_s"]
+                                    for p in pairs]),
+                child_peak_rss_mib=max(p["figures"]["peak_rss_mib"] for p in pairs),
+                summary={k: s.get(k) for k in keep}, cmd=pairs[0]["figures"]["cmd"])
 
 
 def section_core(a) -> dict:

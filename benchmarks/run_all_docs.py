@@ -155,9 +155,14 @@ def table_simulate(r) -> str:
 def table_montecarlo(r) -> str:
     res, mach = r["result"], r["machine"]
     s = res["summary"]
+    k = len(res.get("pairs", [None]))
+    figs = (f"; {res['no_figures_wall_s']:.1f} s with `--no-figures`, so its three figures "
+            f"cost {res['figures_cost_s']:.1f} s (medians of {k} pairs run back to back)"
+            if "figures_cost_s" in res else "")
     return (f"`auvjax montecarlo --n {res['n']} --seed 0` ({s.get('horizon')} s, "
-            f"{s.get('precision')}, {s.get('devices')} device(s)): {res['command_wall_s']:.0f} s "
-            f"wall for the command (the job reports {s.get('wall_s', float('nan')):.0f} s, "
+            f"{s.get('precision')}, {s.get('devices')} device(s)): {res['command_wall_s']:.1f} s "
+            f"wall for the command with its default figures{figs} (the job reports "
+            f"{s.get('wall_s', float('nan')):.0f} s, "
             f"compile {s.get('compile_s', float('nan')):.1f} s, "
             f"{(s.get('throughput_steps_per_s') or float('nan')) / 1e6:.2f} M traj-steps/s), "
             f"peak RSS {s.get('peak_rss_mib') or res['child_peak_rss_mib']:.0f} MiB "

@@ -305,7 +305,7 @@ def run_batch(scenario: Scenario, options: SimOptions, initial: State,
               devices=None, progress: bool = False, converge_tol: float = 0.1,
               controller=None, params=None, store=None,
               plant_draw: Optional[PlantDraw] = None, navigation=None,
-              nav_keys=None) -> BatchResult:
+              nav_keys=None, on_compiled=None) -> BatchResult:
     """Run the closed loop for every initial state (and plant) of a batch.
 
     ``jax.vmap`` of :func:`auvjax.simulate` with ``save_every=None`` inside ``jit``,
@@ -345,6 +345,8 @@ def run_batch(scenario: Scenario, options: SimOptions, initial: State,
         navigation: optional :class:`auvjax.navigators.Navigation` (its key ignored):
             sensors and a navigator between the plant and the controller in every run.
         nav_keys: with ``navigation``, ``n`` ``jax.random`` keys: run ``i``'s noise.
+        on_compiled: optional ``f()`` called once the program is compiled, before the
+            chunks run (to start host work that overlaps them, as XLA runs unlocked).
 
     Returns:
         A :class:`BatchResult`.
@@ -374,6 +376,8 @@ def run_batch(scenario: Scenario, options: SimOptions, initial: State,
     compiled = fn.lower(*shared, *chunk_args(todo[0] if todo else 0)).compile()
     timing = {"compile_s": time.perf_counter() - t0,
               "runs_here": sum(plan.size(i) for i in todo)}  # not those resumed
+    if on_compiled is not None:
+        on_compiled()
     outs = {i: store.load(i, compiled.out_tree) for i in sorted(stored)}
     bar = None
     if progress:

@@ -27,17 +27,16 @@ from typing import Any, NamedTuple
 import jax
 import numpy as np
 
-from .._status import MC_STATUS, NOT_CONVERGED
+from .._status import MC_STATUS
 from .._errors import ConfigError
-from ..batch import (ChunkStore, MonteCarlo, batch_trajectories, check_plant_spreads,
+from ..batch import (ChunkStore, MonteCarlo, check_plant_spreads,
                      is_writer, run_batch, run_dtype, sample_plant_draws, sample_runs,
                      summarize_batch)
 from ..config import (navigation_from_config, plant_errors, plant_from_config,
                       resolved_sections, to_toml)
 from ..navigators import run_keys
 from ..plants import perturb_vehicle
-from ..plots.montecarlo import plot_metric_cdfs, plot_spaghetti, plot_starts
-from ._common import save_every_for
+from ._mcfigures import start_figures, write_figures
 from ._cost import batch_cost, check_cost
 from .._userpaths import prepare_out_dir
 from ..outputs import save_npz, write_json, write_text
@@ -117,8 +116,13 @@ def montecarlo_job(cfg, outdir, *, n=None, seed=None, chunk=None, precision=None
                  kw=dict(plant=template, plant_errors=errors if perturbed else None,
                          controller=controller, params=params, plant_draw=draws,
                          **_navigation_kw(cfg, mc.n)))
+    spaghetti = []  # its re-run starts once the batch is compiled (jobs/_mcfigures.py)
+    start = (lambda: spaghetti.append(start_figures(
+        cfg.scenario, opts, runs.initial, runs.plant_vehicle, runs.kw, mc.n,
+        mc.n_trajectories))) if figures and is_writer() else None
     batch = run_batch(cfg.scenario, opts, runs.initial, runs.plant_vehicle, chunk=mc.chunk,
-                      progress=progress, store=store, converge_tol=mc.converge_tol, **runs.kw)
+                      progress=progress, store=store, converge_tol=mc.converge_tol,
+                      on_compiled=start, **runs.kw)
     if template is not None:  # record the Table 1 each run's plant actually had
         vehicle = perturb_vehicle(vehicle, errors) if perturbed else jax.tree.map(
             lambda a, p: np.full(np.shape(a), p), vehicle, template.vehicle)
@@ -131,7 +135,7 @@ def montecarlo_job(cfg, outdir, *, n=None, seed=None, chunk=None, precision=None
                                               for k, v in mc.section().items()}})))
     t0 = time.perf_counter()
     if figures:
-        _write_figures(out / "figures", cfg.scenario, opts, batch, runs, mc.n_trajectories)
+        write_figures(out / "figures", cfg.scenario, initial, batch, spaghetti[0], progress)
     reasons = batch.reasons
     summary.update(
         seed=mc.seed, controller_type=cfg["controller"]["type"], montecarlo=mc.section(),
@@ -184,24 +188,6 @@ def _write_runs(path, initial, vehicle, batch, seed, draws=None) -> None:
                   status_names=np.asarray(MC_STATUS), run_index=np.arange(batch.n),
                   seed=np.asarray(seed))
     save_npz(path, arrays, compressed=True)
-
-
-def _write_figures(figs, sc, opts, batch, runs: _Runs, n_trajectories: int) -> None:
-    """The spaghetti plot of the first runs (re-run with saved trajectories), the start
-    positions by status and the metric CDFs."""
-    figs.mkdir(exist_ok=True)
-    k_traj = min(n_trajectories, batch.n)
-    if k_traj:
-        se = save_every_for(batch.info["n_steps"], 500)
-        idx = np.arange(k_traj)
-        traj, _ = batch_trajectories(sc, opts, runs.initial, runs.plant_vehicle, indices=idx,
-                                     save_every=se, **runs.kw)
-        plot_spaghetti(sc.path, traj, batch.status_names[idx], figs / "spaghetti.png",
-                       title=f"first {k_traj} of {batch.n} runs")
-    plot_starts(sc.path, np.asarray(runs.initial.x), np.asarray(runs.initial.y),
-                batch.status_names, figs / "starts.png")
-    finished = (batch.status == 0) | (batch.status == NOT_CONVERGED)
-    plot_metric_cdfs(batch.metrics, finished, figs / "metrics_cdf.png")
 
 
 def _json_default(o):

@@ -31,11 +31,17 @@ def _plt():
     return plt
 
 
-def _path_xy(path, eta_max: float, num: int = 600):
+#: The path's points at many parameters, one compiled program per path type.
+_points = jax.jit(jax.vmap(path_point, in_axes=(None, 0)))
 
-    eta = jnp.linspace(0.0, eta_max, num)
-    p = jax.vmap(lambda e: path_point(path, e))(eta)
+
+def _path_xy(path, eta_max: float, num: int = 600):
+    p = _points(path, jnp.linspace(0.0, eta_max, num))
     return np.asarray(p.x), np.asarray(p.y)
+
+
+#: Points of each drawn CDF, at most: the figure's panels are ~350 pixels wide.
+_CDF_POINTS = 1000
 
 
 def plot_spaghetti(path, traj, names, filename, title="Monte Carlo runs"):
@@ -107,7 +113,11 @@ def plot_metric_cdfs(metrics: dict, mask, filename, title="metrics over finished
         x = np.asarray(metrics[k], float)[mask]
         x = np.sort(x[np.isfinite(x)])
         if x.size:
-            ax.step(x, np.arange(1, x.size + 1) / x.size, where="post")
+            p = np.arange(1, x.size + 1) / x.size
+            if x.size > _CDF_POINTS:  # every quantile a panel can show, and both ends
+                i = np.unique(np.linspace(0, x.size - 1, _CDF_POINTS).round().astype(int))
+                x, p = x[i], p[i]
+            ax.step(x, p, where="post")
             if x[0] > 0 and x[-1] / max(x[0], 1e-300) > 1e3:
                 ax.set_xscale("log")
         ax.set_title(f"{k} [{_UNITS.get(k, '')}]", fontsize=8)
