@@ -488,3 +488,29 @@ def test_bad_alos3d_parameters_refused_naming_the_key(field, value, match):
     s6.check_alos3d(s6.ALOS3DParams())
     with pytest.raises(ValueError, match=match):
         s6.check_alos3d(s6.ALOS3DParams()._replace(**{field: value}))
+
+
+def _alos_cost(theta):
+    """Mean squared 3-D cross-track error [m^2] over 60 s of alos3d-pid on HELIX, as a
+    function of (delta_h, delta_v, gamma_h, kp_psi)."""
+    ctrl = s6.ALOS3D()
+    base = ctrl.default_params()
+    p = base._replace(delta_h=theta[0], delta_v=theta[1], gamma_h=theta[2],
+                      autopilot=base.autopilot._replace(kp_psi=theta[3]))
+    run = s6.simulate6(REMUS, s6.Actuators6(), ctrl, p, HELIX, _start_at((33.0, -5.0, 12.0), math.pi / 2),
+                       0.0, 0.05, 1200, save_every=20)
+    return jnp.mean(s6.cross_track3(run.errors) ** 2)
+
+
+def test_closed_loop_gradient_matches_finite_differences():
+    """The tuner's route: the directional derivative of the closed-loop cost in the
+    guidance and autopilot gains, by forward-mode autodiff through plant, servos, path
+    frame and controller, equals the central difference (step 1e-4 along it)."""
+    theta = jnp.asarray([8.0, 8.0, 0.002, 2.0])
+    direction = jnp.asarray([1.0, -0.5, 0.001, 0.3])
+    _, slope = jax.jit(lambda t: jax.jvp(_alos_cost, (t,), (direction,)))(theta)
+    cost = jax.jit(_alos_cost)
+    h = 1e-4
+    fd = (cost(theta + h * direction) - cost(theta - h * direction)) / (2 * h)
+    assert np.isfinite(float(slope)) and abs(float(slope)) > 1e-3
+    assert float(slope) == pytest.approx(float(fd), rel=1e-6)
