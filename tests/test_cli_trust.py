@@ -392,3 +392,22 @@ def test_fuzz_set_never_crashes(setting):
     if rc == 2:
         lines = err.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("auvjax: error: "), (setting, err)
+
+
+# --------------------------------------------------------------------------------- help
+def _help(argv, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 0
+    return capsys.readouterr().out
+
+
+def test_help_is_plain_text_and_lists_the_exit_statuses(capsys):
+    mc = _help(["montecarlo", "--help"], capsys)
+    assert "runs.npz" in mc and "``" not in mc and ":func:" not in mc and ":mod:" not in mc
+    top = " ".join(_help(["--help"], capsys).split())
+    for status in ("0 done", "1 a simulate run diverged", "2 bad input", "3 an internal",
+                   "130 Ctrl-C", "143 SIGTERM"):
+        assert status in top, status
+    for name in ("AUVJAX_MEMORY_LIMIT", "AUVJAX_TIME_LIMIT", "--yes", "--force", LOCK):
+        assert name in top, name

@@ -122,13 +122,16 @@ def test_resume_after_a_kill_gives_the_uninterrupted_gains(sig, full, tmp_path):
         assert lines == [f"auvjax: terminated (SIGTERM); checkpoint in {out / 'checkpoint'} "
                          "(continue with --resume)"], stderr
         assert "Traceback" not in stderr
-    else:
+    else:  # the lock of --out is left, stale: reported, cleared by --force
         assert p.returncode == -signal.SIGKILL
+        rc, _, err = _main(ARGS + ["--no-figures", "--out", str(out), "--resume"])
+        assert rc == 2 and "stale lock" in err and "--force" in err, err
     assert not (out / "gains.json").exists()
     with np.load(ckpt) as z:
         stopped_at = json.loads(str(z["meta"]))["step"]
     assert 1 <= stopped_at < STEPS
-    rc, _, err = _main(ARGS + ["--no-figures", "--out", str(out), "--resume"])
+    force = ["--force"] if sig == signal.SIGKILL else []
+    rc, _, err = _main(ARGS + force + ["--no-figures", "--out", str(out), "--resume"])
     assert rc == 0, err
     a = json.loads((full / "gains.json").read_text())
     b = json.loads((out / "gains.json").read_text())

@@ -76,13 +76,16 @@ def test_resume_after_a_kill_equals_uninterrupted(sig, reference, tmp_path):
         assert p.returncode == 143, p.stderr
         assert lines == [f"auvjax: terminated (SIGTERM); {len(saved)} completed chunk(s) in "
                          f"{out / 'chunks'} (continue with --resume)"], p.stderr
-    else:  # SIGKILL: nothing handled; what was saved is every chunk completed
-        assert p.returncode == -signal.SIGKILL
+    else:  # SIGKILL: nothing handled; what was saved is every chunk completed, and
+        assert p.returncode == -signal.SIGKILL  # the lock of --out is left, stale
+        rc, err = _main(ARGS + ["--out", str(out), "--resume"])
+        assert rc == 2 and "stale lock" in err and "--force" in err, err
+    force = ["--force"] if sig == signal.SIGKILL else []
     # a plain rerun over the unfinished batch is refused (no completed work lost)
-    rc, err = _main(ARGS + ["--out", str(out)])
+    rc, err = _main(ARGS + force + ["--out", str(out)])
     assert rc == 2 and "--resume" in err and len(err.strip().splitlines()) == 1, err
     # the resumed batch runs only the missing chunks and equals the uninterrupted one
-    rc, err = _main(ARGS + ["--out", str(out), "--resume"])
+    rc, err = _main(ARGS + force + ["--out", str(out), "--resume"])
     assert rc == 0, err
     got = _arrays(out)
     assert got.keys() == reference.keys()

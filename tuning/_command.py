@@ -250,7 +250,7 @@ def run_command(cfg, args) -> int:
             cfg, {f"tuning.{k}": v for k, v in flags.items() if v is not None})))
     h = rep["heldout_train_horizon"]
     print(f"held-out cost: paper {h['paper']['J']:.6g} -> tuned {h['tuned']['J']:.6g} "
-          f"({h['improvement_pct']['J']:+.1f}%), CVaR_{h['tuned']['cvar_alpha']:g} "
+          f"({-h['improvement_pct']['J']:+.1f} %), CVaR_{h['tuned']['cvar_alpha']:g} "
           f"{h['paper']['cvar']:.6g} -> {h['tuned']['cvar']:.6g}, diverged "
           f"{h['paper']['diverged']:.3f} -> "
           f"{h['tuned']['diverged']:.3f}; total {time.perf_counter() - t0:.0f} s; "

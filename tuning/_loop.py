@@ -16,6 +16,8 @@ import time
 from typing import Any, Callable, NamedTuple
 
 import jax
+from tqdm.auto import tqdm
+
 from auvjax.batch import is_writer
 from auvjax.jobs import check_interrupt
 
@@ -93,7 +95,9 @@ def heldout_best(model, s, heldout, theta, step: int, rec: dict, best_J: float, 
 def _postfix(state: LoopState, rec: dict) -> dict:
     last_h = next((r["heldout"] for r in reversed(state.history)
                    if not math.isnan(r["heldout"])), math.nan)
-    out = dict(loss=f"{rec['loss']:.4g}", heldout=f"{last_h:.4g}")
+    out = dict(loss=f"{rec['loss']:.4g}")
+    if not math.isnan(last_h):  # none before the first held-out evaluation
+        out["heldout"] = f"{last_h:.4g}"
     if not math.isnan(rec["grad_norm"]):
         out["gnorm"] = f"{rec['grad_norm']:.3g}"
     return out
@@ -108,8 +112,6 @@ def drive(model, s, heldout, draw, state: LoopState, advance: Callable,
     ``s.checkpoint_every`` steps, at the last, at a stop and on Ctrl-C."""
     bar = None
     if progress:
-        from tqdm.auto import tqdm
-
         bar = tqdm(total=s.steps, initial=state.step, desc=desc, unit=unit,
                    dynamic_ncols=True)
     t0 = time.perf_counter() - (state.history[-1]["wall"] if state.history else 0.0)

@@ -20,7 +20,9 @@ import argparse
 import errno
 import importlib
 import os
+import re
 import sys
+import textwrap
 import traceback
 
 from ..batch.devices import default_cpu_devices, set_cpu_devices
@@ -30,6 +32,18 @@ from .._outlock import LOCK_NAME, out_lock
 from .._userpaths import prepare_out_dir
 from .._signals import (EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_TERMINATED, check_interrupt,
                         interrupt_message, interrupt_status, sigterm_as_interrupt)
+
+EXIT_HELP = (
+    "exit status: 0 done; 1 a simulate run diverged (its outputs written); 2 bad input "
+    "(one line naming the key or option, nothing run); 3 an internal or environment "
+    "failure (out of memory, a full disk, no permission: one line; a bug also prints its "
+    "traceback); 130 Ctrl-C and 143 SIGTERM (after checkpointing what can be resumed).")
+LIMITS_HELP = (
+    f"before any work: a command estimates its memory, disk and time; it refuses what "
+    f"exceeds the available memory ($AUVJAX_MEMORY_LIMIT, e.g. 8G, instead) or the free "
+    f"disk, and asks for --yes for more than half the memory or more than a day "
+    f"($AUVJAX_TIME_LIMIT seconds instead). One command writes an --out directory at a "
+    f"time ({LOCK_NAME} in it); --force clears the lock a killed command left.")
 
 COMMANDS = ("simulate", "montecarlo", "tune", "compare", "scenarios", "controllers", "animate",
             "manoeuvre", "identify")
@@ -44,6 +58,13 @@ def add_config_args(parser: argparse.ArgumentParser, scenario: bool = True) -> N
                         help="TOML config file (repeatable; later files win)")
     parser.add_argument("--set", metavar="SECTION.KEY=VALUE", action="append", default=[],
                         dest="overrides", help="override one key, e.g. --set gains.k_u=0.5")
+
+
+def plain_text(doc: str) -> str:
+    """A docstring as ``--help`` text: reStructuredText roles (``:func:`auvjax.x```)
+    and literals (````x````) become their plain words."""
+    doc = re.sub(r":[a-z]+:`~?([^`]+)`", r"\1", doc)
+    return re.sub(r"``([^`]+?)``", r"\1", doc)
 
 
 def add_force_arg(parser: argparse.ArgumentParser) -> None:
@@ -125,7 +146,9 @@ def main(argv=None) -> int:
     # 64-bit mode only makes float64 available; float32 runs stay float32.
     jax.config.update("jax_enable_x64", True)
     parser = build_parser()
-    parser.epilog = CACHE_HELP
+    parser.epilog = "\n\n".join(textwrap.fill(t, 79)
+                                  for t in (EXIT_HELP, LIMITS_HELP, CACHE_HELP))
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
     args = parser.parse_args(argv)
     try:
         enable_compile_cache()  # before the first compilation (see auvjax/cli/_cache.py)

@@ -12,7 +12,7 @@ from .._signals import note_saved
 from ._distributed import add_distributed_args, apply_distributed
 from ..batch import is_writer
 from . import (add_config_args, add_cpu_devices_arg, add_force_arg, apply_cpu_devices,
-               add_yes_arg, config_from_args, locked_out)
+               add_yes_arg, config_from_args, locked_out, plain_text)
 
 __all__ = ["register"]
 
@@ -34,9 +34,11 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "montecarlo",
         help="batch of runs over sampled initial conditions and plant uncertainty",
-        description=sys.modules[montecarlo_job.__module__].__doc__ + "\n" + _DEVICES_HELP,
-        epilog="exit status: 0 done, 2 bad input (one line, nothing run), 130 Ctrl-C, 143\n"
-        "SIGTERM (the completed chunks are kept in DIR/chunks/: continue with --resume)",
+        description=plain_text(sys.modules[montecarlo_job.__module__].__doc__ + "\n"
+                               + _DEVICES_HELP),
+        epilog="exit status: 0 done, 2 bad input (one line, nothing run), 3 an internal or\n"
+        "environment failure, 130 Ctrl-C, 143 SIGTERM (the completed chunks are kept in\n"
+        "DIR/chunks/: continue with --resume)",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_config_args(p)

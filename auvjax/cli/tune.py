@@ -24,8 +24,8 @@ def register(subparsers) -> None:
         description="Tune k0..k5, k_u (and optionally u1, u2, L) by Adam on the gradient "
         "of a Monte Carlo tracking + effort cost; settings in the [tuning] section.",
         epilog="exit status: 0 done (or stopped by --stop-after), 2 bad input (one line, "
-        "nothing run), 130 Ctrl-C, 143 SIGTERM (both checkpoint first: continue with "
-        "--resume)",
+        "nothing run), 3 an internal or environment failure, 130 Ctrl-C, 143 SIGTERM (both "
+        "checkpoint first: continue with --resume)",
     )
     add_config_args(p)
     p.add_argument("--steps", type=int, help="optimiser steps (tuning.steps)")
