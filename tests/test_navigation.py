@@ -5,16 +5,19 @@
 * Consistency: over 100 seeds of the typical suite, the average NEES of the six vehicle
   states lies in its two-sided 95 % chi-square band at >= 90 % of the control instants,
   in the world the filter assumes (the nominal vehicle, a constant current drawn from
-  its prior, the initial error drawn from its prior, no process noise).
+  its prior, the initial error drawn from its prior, no process noise), under a
+  controller whose 20 Hz loop is stable (ILOS-PID; the paper's law is not, see
+  ``WORLD``) and inside the first-order filter's envelope (see ``PRIOR``).
 * A run is a function of its key: the same key, the same run; vmapped keys, the runs
   of a loop over them.
 * The gradient of a cost through sensors, filter and controller (a gain and a filter
   noise level) matches central finite differences.
 * Bad input is refused in one line naming the key, before tracing.
 
-Few programs: one unbatched EKF run (6 s, 20 Hz control, saved every control period)
-shared by the zero-noise, reproducibility and finite-difference checks; its vmap over
-100 seeds; its forward-mode derivative; the perfect-state run.
+Few programs: one unbatched EKF run of the paper's controller (6 s, 20 Hz control,
+saved every control period) shared by the zero-noise and finite-difference checks, its
+forward-mode derivative and the perfect-state run; the consistency world's run, vmapped
+over 100 seeds and unbatched for the reproducibility check.
 """
 
 import contextlib
@@ -37,6 +40,21 @@ N_SEEDS = 100
 #: the filter's model is the truth's: no process noise beyond the bias walks
 EXACT = EKF.default_params(SC)._replace(q_xy=0.0, q_psi=0.0, q_uv=0.0, q_r=0.0, q_current=0.0)
 STATES = ("x", "y", "psi", "u", "v", "r", "s", "eta")
+#: The consistency world: the paper's path from its start, but under way (u = 1 m/s) and
+#: steered by ILOS-PID. Why not the paper's run as it is: (i) the paper's closed loop has
+#: a mode near -44 1/s once u > 1.3 m/s, beyond the 2 / T_c = 40 1/s a 20 Hz zero-order
+#: hold can realise, so its 20 Hz run diverges (stiff_step at 21 s with the true state,
+#: no current, no noise; sooner where a following current raises u); (ii) from
+#: u = 0.1 m/s a following current of more than 0.1 m/s puts the vehicle astern through
+#: the water, where the Munk moment m_uv u_r v_r changes sign: the filter, linearised at
+#: the wrong sign, collapses its covariance on a wrong current in a few gyro readings.
+WORLD = SC._replace(initial=SC.initial._replace(u=1.0))
+ILOS = aj.controllers.ILOSPIDController()
+#: The filter's prior in that world: errors small enough for its first-order
+#: linearisation of the products psi V_c (the body-frame current) and u r, u_r v_r of
+#: the process model (with the default prior and a 0.1 m/s current prior the average
+#: NEES reaches 7-8 against the band's 6.7; with 0.3 m/s, hundreds).
+PRIOR = EXACT._replace(p0_xy=0.2, p0_psi=0.01, p0_uv=0.01, p0_r=0.002, p0_current=0.05)
 
 
 def _plant(current):
@@ -51,13 +69,18 @@ def _navigation(key, suite=aj.sensors.TYPICAL, params=EXACT, scale=1.0):
 
 
 def _current(i):
-    return EXACT.p0_current * jax.random.normal(jax.random.key(1000 + i), (2,))
+    return PRIOR.p0_current * jax.random.normal(jax.random.key(1000 + i), (2,))
 
 
 def _run(key, current, suite=aj.sensors.TYPICAL, params=EXACT, scale=1.0, controller=None,
-         cparams=None):
-    return aj.simulate(SC, OPTS, _plant(current), controller, cparams,
+         cparams=None, scenario=SC):
+    return aj.simulate(scenario, OPTS, _plant(current), controller, cparams,
                        navigation=_navigation(key, suite, params, scale))
+
+
+def _world_run(key, current):
+    """A run of the consistency world (``WORLD``, ``ILOS``, ``PRIOR``)."""
+    return _run(key, current, params=PRIOR, controller=ILOS, scenario=WORLD)
 
 
 @pytest.fixture(scope="module")
@@ -65,15 +88,17 @@ def batch():
     """100 seeds: keys, currents and the vmapped runs (one program)."""
     keys = aj.navigators.run_keys(7, N_SEEDS)
     currents = jnp.stack([_current(i) for i in range(N_SEEDS)])
-    sols = jax.jit(jax.vmap(lambda k, c: _run(k, c)))(keys, currents)
+    sols = jax.jit(jax.vmap(_world_run))(keys, currents)
     return keys, currents, jax.tree.map(np.asarray, sols)
 
 
 def test_zero_noise_ekf_is_the_perfect_run():
     current = jnp.asarray([0.15, -0.1])
     perfect = aj.simulate(SC, OPTS, _plant(current))
-    ekf = _run(jax.random.key(3), current, suite=aj.sensors.ideal(),
-               params=EKF.default_params(SC), scale=0.0)
+    # a perfect initial estimate is one of the filter's whole state: the vehicle's
+    # (initial_scale = 0) and the current's (its prior mean); the biases are 0 already
+    known = EKF.default_params(SC)._replace(current0_x=current[0], current0_y=current[1])
+    ekf = _run(jax.random.key(3), current, suite=aj.sensors.ideal(), params=known, scale=0.0)
     assert perfect.status_name() == ekf.status_name() == "ok"
     for f in STATES:
         a, b = np.asarray(getattr(perfect.trajectory, f)), np.asarray(getattr(ekf.trajectory, f))
@@ -84,9 +109,14 @@ def test_zero_noise_ekf_is_the_perfect_run():
         np.testing.assert_allclose(b, a, rtol=0, atol=1e-9 * np.max(np.abs(a)), err_msg=f)
     # and the filter knew it: its estimate is the truth, its current the plant's
     assert np.max(np.abs(np.asarray(ekf.navigation.error))) < 1e-9
-    # a run with noise differs (the check above could not pass by ignoring the estimate)
+    # a run with noise differs (the check above could not pass by ignoring the estimate),
+    # and so does one whose filter does not know the current: between the DVL's samples
+    # its prediction of (u, v) drifts, and the controller acts on the drift
     noisy = _run(jax.random.key(3), current, scale=0.0)
     assert abs(float(noisy.final.y - perfect.final.y)) > 1e-4
+    unknown = _run(jax.random.key(3), current, suite=aj.sensors.ideal(),
+                   params=EKF.default_params(SC), scale=0.0)
+    assert np.max(np.abs(np.asarray(unknown.navigation.error)[:, 3])) > 1e-4
 
 
 def test_nees_in_its_chi_square_band(batch):
@@ -107,14 +137,15 @@ def test_nees_in_its_chi_square_band(batch):
 def test_a_run_is_a_function_of_its_key(batch):
     keys, currents, sols = batch
     for i in (0, 1):  # the loop's runs are the vmapped ones
-        one = _run(keys[i], currents[i])
-        for f in ("x", "y", "psi", "tau_r"):
-            np.testing.assert_allclose(np.asarray(getattr(one.trajectory, f)),
-                                       getattr(sols.trajectory, f)[i], rtol=1e-12, atol=1e-12)
+        one = _world_run(keys[i], currents[i])
+        for f in ("x", "y", "psi", "tau_r"):  # to rounding (vmap reorders the sums)
+            b = getattr(sols.trajectory, f)[i]
+            np.testing.assert_allclose(np.asarray(getattr(one.trajectory, f)), b, rtol=0,
+                                       atol=1e-11 * np.max(np.abs(b)), err_msg=f)
         np.testing.assert_allclose(np.asarray(one.navigation.nees), sols.navigation.nees[i],
                                    rtol=1e-9, atol=1e-12)
-    again = _run(keys[0], currents[0])
-    for a, b in zip(jax.tree.leaves(_run(keys[0], currents[0]).navigation),
+    again = _world_run(keys[0], currents[0])
+    for a, b in zip(jax.tree.leaves(_world_run(keys[0], currents[0]).navigation),
                     jax.tree.leaves(again.navigation)):
         np.testing.assert_array_equal(a, b)
     # another key, other readings

@@ -274,6 +274,8 @@ SCHEMA["navigation"] = {
         ("p0_uv", "ekf: prior standard deviation of u, v [m/s], > 0"),
         ("p0_r", "ekf: prior standard deviation of r [rad/s], > 0"),
         ("p0_current", "ekf: prior standard deviation of each current component [m/s], > 0"),
+        ("current0_x", "ekf: prior mean of the current's x component V_x [m/s] (0: unknown)"),
+        ("current0_y", "ekf: prior mean of the current's y component V_y [m/s]"),
     )}),
 }
 

@@ -38,6 +38,7 @@ present and past errors over the delay (exact for ``D = 0``).
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any, NamedTuple
 
 import jax
@@ -66,7 +67,9 @@ class EKFParams(NamedTuple):
         p0_psi: of psi [rad], > 0.
         p0_uv: of u, v [m/s], > 0.
         p0_r: of r [rad/s], > 0.
-        p0_current: of each current component (prior mean 0) [m/s], > 0.
+        p0_current: of each current component about its prior mean [m/s], > 0.
+        current0_x: prior mean of the current's x component V_x [m/s] (0: unknown).
+        current0_y: prior mean of its y component V_y [m/s].
     """
 
     vehicle: Any = VehicleParams()
@@ -80,6 +83,8 @@ class EKFParams(NamedTuple):
     p0_uv: Any = 0.05
     p0_r: Any = 0.01
     p0_current: Any = 0.3
+    current0_x: Any = 0.0
+    current0_y: Any = 0.0
 
 
 #: The channels whose bias the filter can estimate, and the states they read.
@@ -129,6 +134,10 @@ class EKF(Navigator):
             if isinstance(v, jax.core.Tracer):
                 continue
             v = float(v)
+            if f.startswith("current0_"):
+                if not math.isfinite(v):
+                    raise ValueError(f"navigation.{f} must be finite [m/s], got {v!r}")
+                continue
             if not (v >= 0 if f.startswith("q_") else v > 0) or v != v or v == float("inf"):
                 raise ValueError(f"navigation.{f} must be {'>= 0' if f.startswith('q_') else '> 0'}"
                                  f" and finite, got {v!r}")
@@ -141,7 +150,7 @@ class EKF(Navigator):
         lay = layout(self, sensors)
         mean, sd = [estimate], [self.prior_sigma(params, sensors)]
         if lay.current is not None:
-            mean.append(jnp.zeros(2, estimate.dtype))
+            mean.append(jnp.stack([params.current0_x, params.current0_y]).astype(estimate.dtype))
             sd.append(jnp.full(2, params.p0_current, estimate.dtype))
         for ch in lay.bias:
             s, size = getattr(sensors, ch), CHANNELS[ch][0]
