@@ -1,8 +1,9 @@
 """Output files written atomically: a reader (or a crash) never sees half a file.
 
 Every file a command writes goes through :func:`atomic_path`: the bytes are written to
-a temporary name in the same directory (``.NAME.auvjax-tmp-XXXX``), flushed to disk,
-and renamed onto ``NAME`` with ``os.replace``, which is atomic on POSIX file systems.
+a temporary name in the same directory (``.NAME.auvjax-tmp-XXXX.SUFFIX``), flushed to
+disk, and renamed onto ``NAME`` with ``os.replace``, which is atomic on POSIX file
+systems.
 A run interrupted at any instant (Ctrl-C, SIGTERM, a full disk, an exception) leaves
 either the previous file or the new one, never a truncated one; the temporary file is
 removed on failure.
@@ -45,7 +46,8 @@ def atomic_path(path):
     """Yield a temporary path beside ``path``; on a normal exit it is fsynced and
     renamed onto ``path``, on an exception it is removed and ``path`` is untouched."""
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.auvjax-tmp-")
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.auvjax-tmp-",
+                               suffix=path.suffix)  # writers that go by the suffix
     os.fchmod(fd, _MODE)
     os.close(fd)
     try:

@@ -233,6 +233,8 @@ def test_memory_over_the_limit_is_refused_naming_save_every(tmp_path, monkeypatc
     assert not (tmp_path / "o").exists()  # a refused command leaves no trace
     _refused(BATCH + ["--n", "1000000", "--out", str(tmp_path / "b")], "montecarlo.n",
              "--n", compiles=compiles)
+    _refused(["animate", "--set", "sim.horizon=5.0", "--out", str(tmp_path / "a.gif")],
+             "sim.save_every", "animate needs", compiles=compiles)
 
 
 def test_outputs_larger_than_the_free_disk_are_refused(tmp_path, monkeypatch, compiles):

@@ -1,5 +1,5 @@
 """``auvjax animate``: the parser of the ``animate`` job; its sources are described by
-:func:`auvjax.jobs.animate_job`. Exit status 0, or 2 for bad input."""
+:func:`auvjax.jobs.animate_job`. Exit statuses as for every command (``auvjax --help``)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import textwrap
 from ..plots.animate import DEFAULT_FPS, DEFAULT_MAX_FRAMES
 from ..jobs import animate_job
 from ..jobs._animate import DEFAULT_RUNS
-from . import add_config_args
+from . import add_config_args, add_yes_arg
 
 __all__ = ["register"]
 
@@ -16,7 +16,7 @@ __all__ = ["register"]
 def _main(args) -> int:
     animate_job(args.out, source=args.source, scenario=args.scenario, configs=args.config,
                 overrides=args.overrides, runs=args.runs, fps=args.fps, every=args.every,
-                max_frames=args.max_frames)
+                max_frames=args.max_frames, progress=not args.no_progress, yes=args.yes)
     return 0
 
 
@@ -46,4 +46,6 @@ def register(subparsers) -> None:
                    help="one frame every K saved samples (default: at most --max-frames)")
     p.add_argument("--max-frames", type=int, default=DEFAULT_MAX_FRAMES, metavar="N",
                    help=f"bound on the number of frames (default {DEFAULT_MAX_FRAMES})")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_yes_arg(p)
     p.set_defaults(func=_main)

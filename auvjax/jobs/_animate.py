@@ -3,20 +3,22 @@
 Sources, in order:
 
 ``source = DIR`` (``--from DIR``) with ``DIR/trajectory.npz``
-    a run written by ``auvjax simulate --out DIR``; its ``DIR/config.toml`` gives the
-    scenario (``--set`` applies on top of it: it changes what is drawn, e.g. the LOS
-    point's ``gains.k0``, not what ran).
+    a run written by ``auvjax simulate --out DIR``, drawn in the scenario of its
+    ``DIR/config.toml``.
 ``source = DIR`` with ``DIR/runs.npz``
     a batch written by ``auvjax montecarlo --out DIR``: it stores the sampled initial
     states and each run's plant Table 1 (not trajectories), so the first ``--runs`` of
     them are re-run with saved trajectories (:func:`auvjax.batch_trajectories`) under
-    the configuration of ``DIR/config.toml`` (which ``montecarlo`` writes; else
+    the configuration of ``DIR/config.toml`` (which ``montecarlo`` writes; without it,
     ``--scenario/--config/--set``), whose ``[plant]`` effects apply too.
 no ``source``
     simulate the configuration of ``--scenario/--config/--set`` (tip: shorten it with
     ``--set sim.horizon=40``).
 
-See :mod:`auvjax.plots.animate` for what is drawn.
+Beside a source with its ``config.toml``, ``--scenario``, ``--config`` and ``--set`` are
+refused (the directory says what ran), and so is a ``--runs`` beyond the batch. A run
+to simulate is costed first (:func:`auvjax.jobs.check_cost`). See
+:mod:`auvjax.plots.animate` for what is drawn.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from ..plots.animate import DEFAULT_FPS, DEFAULT_MAX_FRAMES, animate_runs, load_
 from ..batch import batch_trajectories
 from ..config import load_config, plant_from_config
 from ._common import samples, save_every_for, trajectory_arrays
+from ._cost import check_cost, simulate_cost
 from .._userpaths import check_source_dir, prepare_out_file, read_npz
 
 __all__ = ["animate_job", "DEFAULT_RUNS"]
@@ -70,7 +73,7 @@ def _from_simulate(spec, d: _FsPath):
     return [load_trajectory(d / "trajectory.npz")], cfg, None
 
 
-def _from_montecarlo(spec, d: _FsPath, runs):
+def _from_montecarlo(spec, d: _FsPath, runs, yes: bool):
     cfg_file = d / "config.toml"
     cfg = _config(spec, cfg_file if cfg_file.is_file() else None)
     data = read_npz(d / "runs.npz")
@@ -92,10 +95,13 @@ def _from_montecarlo(spec, d: _FsPath, runs):
               else [""] * k)
     opts = dataclasses.replace(cfg.sim, save_every=None)
     se = save_every_for(opts.n_steps, 600)
+    plant = plant_from_config(cfg)
+    check_cost(simulate_cost(cfg.scenario, dataclasses.replace(opts, save_every=se), plant,
+                             cfg.controller, cfg.params, runs=k), yes=yes, command="animate")
     # runs.npz holds each run's plant Table 1 (model error included); the other [plant]
     # effects come from the config
     traj, _ = batch_trajectories(cfg.scenario, opts, initial, vehicle, save_every=se,
-                                 plant=plant_from_config(cfg), controller=cfg.controller,
+                                 plant=plant, controller=cfg.controller,
                                  params=cfg.params)
     labels = [f"run {i} {s}".rstrip() for i, s in enumerate(status)]
     return [samples(trajectory_arrays(traj))], cfg, labels
@@ -103,11 +109,12 @@ def _from_montecarlo(spec, d: _FsPath, runs):
 
 def animate_job(out, *, source=None, scenario=None, configs=(), overrides=(), runs=None,
                 fps: int = DEFAULT_FPS, every=None, max_frames: int = DEFAULT_MAX_FRAMES,
-                echo=print) -> dict:
+                echo=print, progress: bool = False, yes: bool = False) -> dict:
     """Write the GIF ``out`` of ``source`` (a directory, see the module docstring) or of
     a fresh run of the configuration (``scenario``, ``configs`` files, ``overrides``);
     ``runs``: the first runs of a Monte Carlo source (default :data:`DEFAULT_RUNS`, or
-    all of a smaller batch; more than it holds is refused). Returns
+    all of a smaller batch; more than it holds is refused); ``progress``: a bar over the
+    frames; ``yes``: start a run estimated at more than a day. Returns
     :func:`auvjax.plots.animate.animate_runs`'s info."""
     if runs is not None and runs < 1:
         raise ValueError(f"--runs must be >= 1, got {runs}")
@@ -120,7 +127,7 @@ def animate_job(out, *, source=None, scenario=None, configs=(), overrides=(), ru
         if (d / "trajectory.npz").is_file():
             trajs, cfg, labels = _from_simulate(spec, d)
         elif (d / "runs.npz").is_file():
-            trajs, cfg, labels = _from_montecarlo(spec, d, runs)
+            trajs, cfg, labels = _from_montecarlo(spec, d, runs, yes)
         else:
             raise ValueError(f"--from {d}: found neither trajectory.npz (from `auvjax simulate "
                              "--out DIR`) nor runs.npz (from `auvjax montecarlo --out DIR`)")
@@ -129,10 +136,14 @@ def animate_job(out, *, source=None, scenario=None, configs=(), overrides=(), ru
         opts = cfg.sim
         if opts.save_every is None:
             opts = dataclasses.replace(opts, save_every=save_every_for(opts.n_steps, 600))
-        sol = simulate(cfg.scenario, opts, plant_from_config(cfg), cfg.controller, cfg.params)
+        plant = plant_from_config(cfg)
+        check_cost(simulate_cost(cfg.scenario, opts, plant, cfg.controller, cfg.params),
+                   yes=yes, command="animate")
+        sol = simulate(cfg.scenario, opts, plant, cfg.controller, cfg.params)
         trajs = [samples(trajectory_arrays(jax.device_get(sol.trajectory)))]
     info = animate_runs(trajs, cfg.scenario, out, fps=fps, every=every,
-                        max_frames=max_frames, labels=labels, params=cfg.params)
+                        max_frames=max_frames, labels=labels, params=cfg.params,
+                        progress=progress)
     echo(f"wrote {info['path']}: {info['frames']} frames at {info['fps']} fps, "
          f"{info['size'][0]}x{info['size'][1]} px, {info['runs']} run(s), "
          f"hull drawn {info['hull_scale']:.3g}x")

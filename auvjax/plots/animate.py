@@ -30,10 +30,13 @@ from typing import Optional, Sequence
 import jax
 import jax.numpy as jnp
 import numpy as np
+from tqdm.auto import tqdm
+
 from .._guidance import look_ahead
 from .._path import path_point
 from .._userpaths import prepare_out_file, read_npz
 from .._vehicle import hull_outline
+from ..outputs import atomic_path
 from ..controllers.paper import PaperParams, PaperTrajectory, paper_params_in
 
 __all__ = ["animate_runs", "frame_indices", "guidance_points", "load_trajectory",
@@ -140,8 +143,9 @@ def _split(trajectories):
 def animate_runs(trajectories: Sequence, scenario, out, fps: int = DEFAULT_FPS,
                  every: Optional[int] = None, max_frames: int = DEFAULT_MAX_FRAMES,
                  hull_length: Optional[float] = None, labels: Optional[Sequence[str]] = None,
-                 title: Optional[str] = None, params=None) -> dict:
-    """Write an animated GIF of one or several runs of ``scenario``.
+                 title: Optional[str] = None, params=None, progress: bool = False) -> dict:
+    """Write an animated GIF of one or several runs of ``scenario`` (atomically:
+    :func:`auvjax.outputs.atomic_path`).
 
     Args:
         trajectories: a list of :class:`auvjax.PaperTrajectory` (NumPy or JAX arrays, needs
@@ -159,6 +163,7 @@ def animate_runs(trajectories: Sequence, scenario, out, fps: int = DEFAULT_FPS,
         labels: one legend label per run (default "run i"); shown for up to 8 runs.
         title: figure title.
         params: the controller's parameters, for the LOS point (:func:`guidance_points`).
+        progress: a progress bar over the frames drawn.
 
     Returns:
         ``{"path", "frames", "fps", "every", "hull_scale", "runs", "size"}``
@@ -287,7 +292,10 @@ def animate_runs(trajectories: Sequence, scenario, out, fps: int = DEFAULT_FPS,
 
     anim = FuncAnimation(fig, draw, frames=len(idx), blit=False, repeat=False)
     out.parent.mkdir(parents=True, exist_ok=True)
-    anim.save(str(out), writer=PillowWriter(fps=int(fps)), dpi=DPI)
+    with tqdm(total=len(idx), desc="animate", unit="frame", disable=not progress,
+              leave=False) as bar, atomic_path(out) as tmp:
+        anim.save(str(tmp), writer=PillowWriter(fps=int(fps)), dpi=DPI,
+                  progress_callback=lambda i, n: bar.update())
     w, h = fig.canvas.get_width_height()
     stride = int(idx[1] - idx[0]) if len(idx) > 1 else 1
     return {"path": str(out), "frames": int(len(idx)), "fps": int(fps), "every": stride,
