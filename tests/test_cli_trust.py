@@ -235,6 +235,11 @@ def test_memory_over_the_limit_is_refused_naming_save_every(tmp_path, monkeypatc
              "--n", compiles=compiles)
     _refused(["animate", "--set", "sim.horizon=5.0", "--out", str(tmp_path / "a.gif")],
              "sim.save_every", "animate needs", compiles=compiles)
+    _refused(["manoeuvre", "--duration", "1e7", "--out", str(tmp_path / "m.csv")],
+             "--duration 10000000.0", "--dt", compiles=compiles)
+    monkeypatch.setenv("AUVJAX_MEMORY_LIMIT", "20G")  # 1e7 rows fit; 1e10 steps take days
+    _refused(["manoeuvre", "--duration", "1e7", "--dt", "1.0", "--n-sub", "1000", "--out",
+              str(tmp_path / "m.csv")], "--n-sub 1000", "days", "--yes", compiles=compiles)
 
 
 def test_outputs_larger_than_the_free_disk_are_refused(tmp_path, monkeypatch, compiles):
@@ -408,7 +413,8 @@ def test_help_is_plain_text_and_lists_the_exit_statuses(capsys):
     mc = _help(["montecarlo", "--help"], capsys)
     assert "runs.npz" in mc and "``" not in mc and ":func:" not in mc and ":mod:" not in mc
     top = " ".join(_help(["--help"], capsys).split())
-    for status in ("0 done", "1 a simulate run diverged", "2 bad input", "3 an internal",
+    for status in ("0 done", "1 a simulate run diverged or an identify fit did not converge",
+                   "2 bad input", "3 an internal",
                    "130 Ctrl-C", "143 SIGTERM"):
         assert status in top, status
     for name in ("AUVJAX_MEMORY_LIMIT", "AUVJAX_TIME_LIMIT", "--yes", "--force", LOCK):

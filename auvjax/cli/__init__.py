@@ -34,7 +34,8 @@ from .._signals import (EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_TERMINATED, check_i
                         interrupt_message, interrupt_status, sigterm_as_interrupt)
 
 EXIT_HELP = (
-    "exit status: 0 done; 1 a simulate run diverged (its outputs written); 2 bad input "
+    "exit status: 0 done; 1 a simulate run diverged or an identify fit did not converge "
+    "(its outputs written); 2 bad input "
     "(one line naming the key or option, nothing run); 3 an internal or environment "
     "failure (out of memory, a full disk, no permission: one line; a bug also prints its "
     "traceback); 130 Ctrl-C and 143 SIGTERM (after checkpointing what can be resumed).")

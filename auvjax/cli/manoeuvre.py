@@ -9,7 +9,7 @@ from .._errors import ConfigError
 from ..config import controllers_from_config
 from ..ident.manoeuvres import KINDS, Manoeuvre
 from ..jobs import manoeuvre_job
-from . import add_config_args, config_from_args
+from . import add_config_args, add_yes_arg, config_from_args
 
 __all__ = ["register", "parse_pairs"]
 
@@ -43,7 +43,7 @@ def _main(args) -> int:
     bias = parse_pairs(args.bias, "--bias")
     columns = None if args.columns is None else [c.strip() for c in args.columns.split(",")]
     return manoeuvre_job(cfg, m, args.out, noise=noise, columns=columns, controller=ctrl,
-                         bias=bias)
+                         bias=bias, yes=args.yes)
 
 
 def register(subparsers) -> None:
@@ -55,7 +55,7 @@ def register(subparsers) -> None:
             "Run a standard trial on the configured vehicle and plant ([vehicle], [plant]), "
             "open loop or under --controller, and write its log (CSV or .npz, columns t, x, "
             "y, psi, u, v, r, tau_u, tau_v, tau_r; see docs/identification.md), for "
-            "`auvjax identify`. Exit status: 0 ok, 2 bad input.", 79))
+            "`auvjax identify`. Exit statuses as for every command (auvjax --help).", 79))
     add_config_args(p)
     p.add_argument("--kind", default=d.kind, help=f"one of {', '.join(KINDS)} (default {d.kind})")
     p.add_argument("--duration", type=float, default=d.duration, help="[s]")
@@ -76,4 +76,5 @@ def register(subparsers) -> None:
                    help="state columns to write (default all), e.g. psi,u,r")
     p.add_argument("--seed", type=int, default=d.seed, help="noise and PRBS seed")
     p.add_argument("--out", metavar="FILE.csv|FILE.npz", required=True, help="the log to write")
+    add_yes_arg(p)
     p.set_defaults(func=_main)

@@ -37,8 +37,9 @@ from .._simulate import Metrics, simulate
 from .._state import State
 from .._vehicle import VehicleParams
 
-__all__ = ["Cost", "RATES", "ABSURD_S", "ANNOUNCE_S", "CROWDED", "memory_limit", "time_limit", "simulate_cost",
-           "batch_cost", "tune_cost", "check_cost"]
+__all__ = ["Cost", "RATES", "ABSURD_S", "ANNOUNCE_S", "CROWDED", "memory_limit", "time_limit",
+           "simulate_cost", "batch_cost", "tune_cost", "manoeuvre_cost", "identify_cost",
+           "check_cost"]
 
 #: RK4 steps per second: one lane (a single run, or a run of a small batch), a whole
 #: batch at most, and the slowdown of a gradient by forward (per tuned parameter) and
@@ -210,6 +211,29 @@ def tune_cost(batch: int, heldout: int, steps: int, opts, gradient: str, n_param
                 what=f"the reverse-mode tape of {batch} runs x {n_steps} steps",
                 remedy="tuning.gradient = \"forward\", a smaller tuning.batch, a shorter "
                        "tuning.horizon or a larger tuning.dt")
+
+
+def manoeuvre_cost(duration: float, dt: float, n_sub: int, columns: int = 16) -> Cost:
+    """:class:`Cost` of a trial (``auvjax manoeuvre``) of ``duration / dt`` log rows of
+    ``n_sub`` RK4 steps each: the recorded states and forces (``columns`` float64 a row)
+    on the device, on the host and in the log."""
+    rows, row = duration / dt + 1, 8.0 * columns
+    key = f"--duration {duration!r} with --dt {dt!r}"
+    return Cost(memory=_RECORD_FACTOR * rows * row, disk=rows * row * 2.5,
+                seconds=rows * n_sub / RATES["lane"], key=key,
+                time_key=f"{key} and --n-sub {n_sub}", what=f"{rows:.3g} rows of {row:.0f} B",
+                remedy="a shorter --duration or a larger --dt")
+
+
+def identify_cost(rows: int, n_params: int) -> Cost:
+    """:class:`Cost` of a fit (``auvjax identify``) of logs of ``rows`` residuals in all
+    to ``n_params`` parameters: the dense Jacobian (float64) and its products in the
+    solver, about three of it. No time: the solver's steps are not known in advance."""
+    jac = 8.0 * rows * n_params
+    return Cost(memory=3 * jac, disk=0.0, seconds=0.0, key=f"--log with {rows} residuals",
+                time_key="", what=f"a {rows} x {n_params} Jacobian ({_gib(jac)}), about three "
+                "times over", remedy="shorter or fewer logs (a log's rows can be thinned), or "
+                "fewer --free parameters")
 
 
 def check_cost(cost: Cost, out=None, *, yes: bool = False, echo=print,

@@ -40,27 +40,33 @@ from tqdm.auto import tqdm
 
 from .._errors import ConfigError
 from .._userpaths import prepare_out_dir, prepare_out_file
-from ..outputs import write_json, write_text
+from ..outputs import atomic_path, write_json, write_text
 from .._vehicle import VehicleParams
 from ..config import plant_from_config
 from ..config.schema import toml_value
 from ..ident import fit as fit_logs
 from ..ident import DEFAULT_SEGMENT, read_log, write_log
+from ..ident.manoeuvres import _check as check_manoeuvre
 from ..ident.manoeuvres import add_noise, run_manoeuvre, select_columns
 from ..plants.nominal import NominalPlant
 from ..plots.identify import write_identify_figures
+from ._cost import check_cost, identify_cost, manoeuvre_cost
 
 __all__ = ["manoeuvre_job", "identify_job", "vehicle_toml"]
 
 
 def manoeuvre_job(cfg, manoeuvre, out, noise=None, columns=None, controller=None,
-                  bias=None, echo=print) -> int:
+                  bias=None, echo=print, yes: bool = False) -> int:
     """Run ``manoeuvre`` on the plant of the :class:`auvjax.Config` ``cfg`` and write the
-    log to ``out`` (``.csv`` or ``.npz``); ``controller``: a configured controller."""
+    log to ``out`` (``.csv`` or ``.npz``); ``controller``: a configured controller. A trial
+    that cannot fit is refused, one past a day needs ``yes`` (:func:`check_cost`)."""
     suffix = Path(out).suffix.lower()
     if suffix not in (".csv", ".npz"):
         raise ConfigError(f"--out must name a .csv or .npz file, got {str(out)!r}")
     path = prepare_out_file(out, suffix=suffix)
+    check_manoeuvre(manoeuvre)  # its keys first, then its cost
+    check_cost(manoeuvre_cost(manoeuvre.duration, manoeuvre.dt, manoeuvre.n_sub), path.parent,
+               yes=yes, echo=echo, command="manoeuvre")
     plant = plant_from_config(cfg) or NominalPlant(cfg.scenario.vehicle)
     ctrl = None if controller is None else controller
     log = run_manoeuvre(manoeuvre, plant, ctrl and ctrl.controller, cfg.scenario,
@@ -69,21 +75,11 @@ def manoeuvre_job(cfg, manoeuvre, out, noise=None, columns=None, controller=None
         log = add_noise(log, noise or {}, manoeuvre.seed, bias=bias)
     if columns:
         log = select_columns(log, columns)
-    _atomic(lambda tmp: write_log(log, tmp), path)
+    with atomic_path(path) as tmp:
+        write_log(log, tmp)
     echo(f"{manoeuvre.kind}: {len(log.t)} rows over {log.t[-1]:.4g} s, columns "
          f"{', '.join(log.columns())} -> {path}")
     return 0
-
-
-def _atomic(write, path: Path):
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".auvjax-", suffix=path.suffix)
-    os.close(fd)
-    try:
-        write(Path(tmp))
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
 
 
 def vehicle_toml(vp: VehicleParams) -> str:
@@ -119,6 +115,8 @@ def identify_job(cfg, log_paths, free, outdir, sigma=None, segment=DEFAULT_SEGME
                  max_steps=200, progress=True, figures=True, echo=print) -> int:
     """Fit the vehicle of ``cfg`` (the start) to the logs and write ``outdir``."""
     logs = [read_log(p) for p in log_paths]  # every log checked before any work
+    rows = sum(len(log.t) * len(log.columns()) for log in logs)
+    check_cost(identify_cost(rows, len(free) + 8), echo=echo, command="identify")
     out = Path(outdir)
     if out.exists() and not out.is_dir():
         prepare_out_dir(out)  # raises, naming --out
