@@ -1,8 +1,8 @@
 """6-DOF torpedo AUV: REMUS 100 with published coefficients, its actuators, the
 equations of motion of Fossen (2021, Chs. 2-8) as a pure JAX ODE with RK4, and 3-D
 paths with their target frames, a closed loop with a controller protocol of its own,
-the heading/pitch/speed autopilots and the 3-D adaptive LOS baseline ``alos3d-pid``
-(docs/sixdof.md). Standalone: not yet a :class:`auvjax.Plant` of the simulator.
+the heading/pitch/speed autopilots, the 3-D adaptive LOS baseline ``alos3d-pid`` and
+the paper's law extended to 6 DOF, ``paper-3d`` (docs/sixdof.md). Standalone: not yet a :class:`auvjax.Plant` of the simulator.
 """
 
 from .actuators import Actuators6 as Actuators6
@@ -72,3 +72,10 @@ from .alos3d import ALOS3D as ALOS3D
 from .alos3d import ALOS3DParams as ALOS3DParams
 from .alos3d import ALOS3DState as ALOS3DState
 from .alos3d import check_alos3d as check_alos3d
+from .allocation import course as course
+from .allocation import course_rates as course_rates
+from .paper3d import Paper3D as Paper3D
+from .paper3d import Paper3DParams as Paper3DParams
+from .paper3d import Paper3DSignals as Paper3DSignals
+from .paper3d import check_paper3d as check_paper3d
+from .paper3d import paper3d_signals as paper3d_signals
