@@ -21,6 +21,7 @@ simulate runs that of tests/test_cli_errors.py (1-s horizon): compiles are share
 import contextlib
 import errno
 import io
+import json
 import math
 import os
 import signal
@@ -311,6 +312,25 @@ def test_seeds_up_to_2_63_minus_1(largest_seed, tmp_path, compiles):
              "tuning.seed", compiles=compiles)
     _refused(SIM + ["--set", "montecarlo.seed=-3", "--out", str(tmp_path / "s")],
              "montecarlo.seed", compiles=compiles)
+
+
+def test_the_device_count_is_folded_into_the_saved_config(largest_seed, tmp_path):
+    """A batch's last bits depend on the devices it was split over, so config.toml
+    records them (sim.cpu_devices) and a fresh process rerunning it (whose default would
+    be one device per core) splits the same way: the same runs.npz, byte for byte."""
+    text = (largest_seed / "config.toml").read_text()
+    assert "cpu_devices = 1" in text
+    env = {k: v for k, v in subprocess_env().items() if k != "AUVJAX_CPU_DEVICES"}
+    out = tmp_path / "again"
+    p = subprocess.run([sys.executable, "-m", "auvjax", "montecarlo", "--config",
+                        str(largest_seed / "config.toml"), "--no-figures", "--no-progress",
+                        "--out", str(out)], env=env, capture_output=True, text=True,
+                       timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert json.loads((out / "summary.json").read_text())["devices"] == 1
+    assert (out / "runs.npz").read_bytes() == (largest_seed / "runs.npz").read_bytes()
+    _refused(SIM + ["--set", "sim.cpu_devices=-2", "--out", str(tmp_path / "s")],
+             "sim.cpu_devices")
 
 
 def test_animate_counts_checked_against_the_batch(largest_seed, tmp_path, compiles):

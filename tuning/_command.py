@@ -41,7 +41,7 @@ import numpy as np
 from auvjax import path_point, plant_from_config, simulate, to_toml
 from auvjax.batch import is_writer
 from auvjax.config import controller_spec, resolved_sections
-from auvjax.jobs import check_cost, tune_cost
+from auvjax.jobs import check_cost, devices_used, tune_cost
 from auvjax.outputs import save_figure, write_json, write_text
 
 from ._cost import CostModel
@@ -247,7 +247,8 @@ def run_command(cfg, args) -> int:
     if is_writer():  # the resolved configuration: --config DIR/config.toml redoes the tune
         flags = {k: getattr(args, k, None) for k in ("steps", "batch", "seed", "tune", "method")}
         write_text(os.path.join(args.out, "config.toml"), to_toml(resolved_sections(
-            cfg, {f"tuning.{k}": v for k, v in flags.items() if v is not None})))
+            cfg, {**devices_used(), **{f"tuning.{k}": v for k, v in flags.items()
+                                       if v is not None}})))
     h = rep["heldout_train_horizon"]
     print(f"held-out cost: paper {h['paper']['J']:.6g} -> tuned {h['tuned']['J']:.6g} "
           f"({-h['improvement_pct']['J']:+.1f} %), CVaR_{h['tuned']['cvar_alpha']:g} "

@@ -27,7 +27,7 @@ import traceback
 
 from ..batch.devices import default_cpu_devices, set_cpu_devices
 from ._cache import CACHE_HELP, enable_compile_cache
-from ..config.io import load_config
+from ..config.io import load_config, peek_value
 from .._outlock import LOCK_NAME, out_lock
 from .._userpaths import prepare_out_dir
 from .._signals import (EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_TERMINATED, check_interrupt,
@@ -104,9 +104,17 @@ def add_cpu_devices_arg(p, what: str) -> None:
 
 
 def apply_cpu_devices(args) -> None:
-    """Validate ``--cpu-devices`` and ask JAX for that many host devices (before it
-    starts): one XLA device per core by default."""
-    k = args.cpu_devices if args.cpu_devices is not None else default_cpu_devices()
+    """Ask JAX for the host devices (before it starts): ``--cpu-devices``, else the
+    configuration's ``sim.cpu_devices`` (read from its TOML layers alone, which starts
+    nothing), else :func:`auvjax.batch.default_cpu_devices` (one per core)."""
+    k = args.cpu_devices
+    if k is None:
+        v = peek_value("sim", "cpu_devices", args.config, args.overrides,
+                       getattr(args, "scenario", None))
+        if isinstance(v, int) and not isinstance(v, bool) and v > 0:
+            k = v  # another value: refused by load_config, naming the key
+    if k is None:
+        k = default_cpu_devices()
     if k < 1:
         raise ValueError(f"--cpu-devices must be >= 1, got {k}")
     set_cpu_devices(k)

@@ -95,6 +95,22 @@ def _merge(target: dict, doc: dict, origin: str):
             target.setdefault(section, {})[key] = value
 
 
+def peek_value(section: str, key: str, files: Iterable = (), overrides: Iterable[str] = (),
+               scenario: str | None = None):
+    """The raw value of ``section.key`` in the layers :func:`load_config` would read
+    (scenario, files, overrides; ``None`` if none sets it), from the TOML alone: nothing
+    is built, so JAX is not started (``sim.cpu_devices`` must be known before it is)."""
+    value = None
+    layers = ([scenario_file(scenario)] if scenario and str(scenario).strip() else [])
+    for f in [*layers, *files]:
+        value = _read_toml(f).get(section, {}).get(key, value)
+    for text in overrides:
+        sec, k, v = parse_override(text)
+        if (sec, k) == (section, key):
+            value = v
+    return value
+
+
 def load_config(files: Iterable = (), overrides: Iterable[str] = (), doc: dict | None = None,
                 scenario: str | None = None) -> Config:
     """Build a validated :class:`Config`.
@@ -139,6 +155,9 @@ def load_config(files: Iterable = (), overrides: Iterable[str] = (), doc: dict |
     sections["controller"] = check_controller_section(given.get("controller", {}),
                                                       sections["sim"])
     sections = {k: sections[k] for k in SCHEMA}  # the schema's order
+    if not sections["sim"]["cpu_devices"] >= 0:
+        raise ConfigError(f"sim.cpu_devices must be >= 0 (0: one per core), got "
+                          f"{sections['sim']['cpu_devices']!r}")
     for section, table in sections.items():  # seeds: checked whichever command runs
         if "seed" in table:
             check_seed(f"{section}.seed", table["seed"])

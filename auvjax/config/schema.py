@@ -163,6 +163,9 @@ SCHEMA: dict[str, dict[str, tuple[Any, str, str]]] = {
         "derivatives": (_PAPER.derivatives, "choice:" + "|".join(DERIVATIVES),
                         "the paper controller's rates of (12): hand-derived (fast) or "
                         "jax.linearize (definition)"),
+        "cpu_devices": (0, "int", "host CPU devices a montecarlo or tune batch is split "
+                        "over (a result's last bits depend on it; their config.toml records "
+                        "it); 0 = --cpu-devices, else $AUVJAX_CPU_DEVICES, else the cores"),
     },
     # `auvjax compare` (what --controllers sets; its config.toml records it)
     "compare": {

@@ -4,6 +4,7 @@ only parses arguments and calls one). ``tune`` is the ``tuning`` package's
 :func:`tuning.run_command`."""
 
 from ._animate import animate_job as animate_job
+from ._common import devices_used as devices_used
 from ._compare import compare_job as compare_job
 from ._cost import Cost as Cost
 from ._cost import batch_cost as batch_cost
@@ -12,6 +13,8 @@ from ._cost import memory_limit as memory_limit
 from ._cost import simulate_cost as simulate_cost
 from ._cost import time_limit as time_limit
 from ._cost import tune_cost as tune_cost
+from ._cost import manoeuvre_cost as manoeuvre_cost
+from ._cost import identify_cost as identify_cost
 from ._identify import identify_job as identify_job
 from ._identify import manoeuvre_job as manoeuvre_job
 from ._montecarlo import montecarlo_job as montecarlo_job

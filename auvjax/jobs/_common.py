@@ -4,9 +4,18 @@ from __future__ import annotations
 
 from collections import namedtuple
 
+import jax
 import numpy as np
 
-__all__ = ["save_every_for", "trajectory_arrays", "samples"]
+__all__ = ["save_every_for", "trajectory_arrays", "samples", "devices_used"]
+
+
+def devices_used() -> dict:
+    """``{"sim.cpu_devices": k}``, the host devices this process split a batch over,
+    for a saved ``config.toml`` (a batch's last bits depend on it); ``{}`` off the CPU."""
+    if jax.default_backend() != "cpu":
+        return {}
+    return {"sim.cpu_devices": jax.local_device_count()}
 
 
 def save_every_for(n_steps: int, target: int) -> int:

@@ -37,6 +37,7 @@ from ..config import (navigation_from_config, plant_errors, plant_from_config,
 from ..navigators import run_keys
 from ..plants import perturb_vehicle
 from ._mcfigures import start_figures, write_figures
+from ._common import devices_used
 from ._cost import batch_cost, check_cost
 from .._userpaths import prepare_out_dir
 from ..outputs import save_npz, write_json, write_text
@@ -131,8 +132,8 @@ def montecarlo_job(cfg, outdir, *, n=None, seed=None, chunk=None, precision=None
         return summary
     _write_runs(out / "runs.npz", initial, vehicle, batch, mc.seed, draws)
     write_text(out / "config.toml", to_toml(resolved_sections(
-        cfg, {"sim.precision": precision, **{f"montecarlo.{k}": v
-                                              for k, v in mc.section().items()}})))
+        cfg, {"sim.precision": precision, **devices_used(),
+              **{f"montecarlo.{k}": v for k, v in mc.section().items()}})))
     t0 = time.perf_counter()
     if figures:
         write_figures(out / "figures", cfg.scenario, initial, batch, spaghetti[0], progress)
