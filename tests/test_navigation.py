@@ -22,6 +22,7 @@ over 100 seeds and unbatched for the reproducibility check.
 
 import contextlib
 import io
+import json
 
 import jax
 import jax.numpy as jnp
@@ -30,6 +31,7 @@ import pytest
 from scipy.stats import chi2
 
 import auvjax as aj
+import tuning
 from auvjax.cli import main
 
 SC = aj.paper_scenario()
@@ -206,13 +208,21 @@ def test_navigation_needs_sampled_control_and_the_api_checks_too():
         aj.simulate(SC, OPTS, navigation=_navigation(jax.random.key(0), suite=lacking))
 
 
-def test_bad_input_one_line_exit_2(tmp_path):
+@pytest.mark.parametrize("override", [
+    "sensors.dvl_sigma=-1",  # a negative noise level
+    "sensors.gyro_rate=200",  # above the integration rate 1 / sim.dt
+    "sensors.dvl_dropout=2",  # a probability outside [0, 1]
+    "sensors.heading_rate=0",  # the EKF needs a heading sensor
+])
+def test_bad_input_one_line_exit_2(tmp_path, override):
     err = io.StringIO()
     with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-        rc = main(["simulate", "--scenario", "current-sensors", "--set", "sensors.dvl_dropout=2",
+        rc = main(["simulate", "--scenario", "current-sensors", "--set", override,
                    "--no-figures", "--out", str(tmp_path / "o")])
     lines = err.getvalue().strip().splitlines()
-    assert rc == 2 and len(lines) == 1 and "sensors.dvl_dropout" in lines[0], err.getvalue()
+    key = override.split("=")[0]
+    assert rc == 2 and len(lines) == 1 and key in lines[0], err.getvalue()
+    assert not (tmp_path / "o").exists()  # refused before any work
 
 
 def test_perfect_navigation_is_the_run_without_navigation():
@@ -226,3 +236,52 @@ def test_perfect_navigation_is_the_run_without_navigation():
     assert b.navigation is None
     for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)):
         np.testing.assert_array_equal(x, y)
+
+
+def test_compare_runs_every_controller_on_the_estimate(tmp_path):
+    """``compare`` with navigation on: each controller's row is its EKF run (the same
+    noise key), which is not the perfect-state run."""
+    over = ["sim.horizon=0.2", "sim.save_every=4"]
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        rc = main(["compare", "--scenario", "current-sensors", "--controllers", "paper,ilos-pid",
+                   "--no-figures", "--no-progress", "--out", str(tmp_path)]
+                  + [a for o in over for a in ("--set", o)])
+    assert rc == 0, err.getvalue()
+    rows = json.loads((tmp_path / "compare.json").read_text())
+    cfg = aj.load_config(scenario="current-sensors", overrides=over)
+    plant, nav = aj.plant_from_config(cfg), aj.config.navigation_from_config(cfg)
+    ctl = aj.config.build_controller(cfg.sections, cfg.scenario, "ilos-pid")
+    runs = [aj.simulate(cfg.scenario, cfg.sim, plant, ctl.controller, ctl.params, navigation=n)
+            for n in (nav, None)]
+    ise = [float(r.metrics.ise_y_e) for r in runs]
+    assert rows["ilos-pid"]["ise_y_e"] == pytest.approx(ise[0], rel=1e-9)
+    assert abs(ise[0] - ise[1]) > 1e-6 * ise[1]
+    assert rows["paper"]["ise_y_e"] != rows["ilos-pid"]["ise_y_e"]
+
+
+def test_tuning_through_the_filter():
+    """The tuner's cost with navigation on: every run reads its own noise key from the
+    batch (fresh with each minibatch), and the gradient through sensors, filter and
+    controller is finite (tests/test_tuning.py checks the gradients by differences)."""
+    cfg = aj.load_config(scenario="current-sensors")
+    plant, nav = aj.plant_from_config(cfg), aj.config.navigation_from_config(cfg)
+    ctl = aj.config.build_controller(cfg.sections, cfg.scenario, "paper")
+    mc = aj.MonteCarlo.from_section(cfg["montecarlo"]).replace(u0_min=0.5)
+    space = tuning.build_space(("k2",), ctl.params, ctl.controller, scenario=cfg.scenario, mc=mc)
+    opts = aj.SimOptions(horizon=0.3, dt=0.01, save_every=None, precision="float64",
+                         control_rate=20.0)
+    model = tuning.CostModel(cfg.scenario, space, opts, tuning.CostWeights(), plant=plant,
+                             controller=ctl.controller, params=ctl.params, navigation=nav,
+                             devices=jax.devices()[:1])
+    batch = tuning.sample_batch(jax.random.key(0), 2, cfg.scenario, mc, plant, navigation=True)
+    again = tuning.sample_batch(jax.random.key(1), 2, cfg.scenario, mc, plant, navigation=True)
+    assert not np.array_equal(np.asarray(batch.keys), np.asarray(again.keys))
+    theta = space.to_theta(ctl.params)
+    aux, g, terms = model.value_grad_terms(theta, batch)
+    gk = np.asarray(jax.tree.leaves(g)[0])
+    assert np.all(terms.ok) and np.all(np.isfinite(gk)) and np.any(gk != 0)
+    # the same starts with the runs' keys swapped: the same program, other noise
+    swapped = model.value_grad_terms(theta, batch._replace(keys=batch.keys[::-1]))[2]
+    assert not np.allclose(np.asarray(swapped.ise_y_e), np.asarray(terms.ise_y_e),
+                           rtol=1e-9, atol=0)

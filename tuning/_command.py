@@ -88,14 +88,16 @@ def build_report(cfg, result, converge_tol: float) -> dict:
     if (long_opts.dt, long_opts.horizon) != (s.dt, s.horizon):
         lm = CostModel(cfg.scenario, result.space, long_opts, s.weights(),
                        plant=model.plant, plant_errors=model.plant_errors,
-                       controller=model.controller, params=result.params)
+                       controller=model.controller, params=result.params,
+                       navigation=model.navigation)
         rep["heldout_sim_horizon"] = _compare(lm.evaluate(theta0, held, converge_tol),
                                               lm.evaluate(best, held,
                                                           converge_tol))
     else:
         lm = model
     one = Batch(jax.tree.map(lambda a: jax.numpy.asarray(a)[None], cfg.scenario.initial),
-                jax.tree.map(lambda a: jax.numpy.asarray(a)[None], cfg.scenario.vehicle))
+                jax.tree.map(lambda a: jax.numpy.asarray(a)[None], cfg.scenario.vehicle),
+                keys=None if model.navigation is None else held.keys[:1])
     rep["scenario"] = _compare(lm.evaluate(theta0, one, converge_tol),
                                lm.evaluate(best, one, converge_tol))
     rep["horizons"] = {"train": [s.dt, s.horizon], "sim": [long_opts.dt, long_opts.horizon]}

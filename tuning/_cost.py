@@ -144,13 +144,26 @@ class Context(NamedTuple):
     params: Any
     template: Any
     errors: Any
+    navigation: Any = None
 
 
-def _run(theta, ini, veh, pl, ctx: Context, weights, space, options, controller) -> RunTerms:
+def _navigation(ctx: Context, key_data):
+    """The run's navigation: the template with its noise key (``None``: none)."""
+    if ctx.navigation is None:
+        return None
+    if key_data is None:
+        raise ValueError("tuning: navigation in the loop needs each run's noise key "
+                         "(sample the batch with navigation=True)")
+    return ctx.navigation.replace(key=jax.random.wrap_key_data(key_data))
+
+
+def _run(theta, ini, veh, pl, key, ctx: Context, weights, space, options,
+         controller) -> RunTerms:
     sc = ctx.scenario._replace(initial=ini)
-    # pl: the run's drawn current, limits, lateral thruster (or None)
+    # pl: the run's drawn current, limits, lateral thruster (or None); key: its noise
     plant = plant_of_run(ctx.template, ctx.errors, veh, pl)
-    sol = simulate(sc, options, plant, controller, space.apply(theta, ctx.params))
+    sol = simulate(sc, options, plant, controller, space.apply(theta, ctx.params),
+                   navigation=_navigation(ctx, key))
     J, tr, ef = run_cost(sol.metrics, weights)
     m = sol.metrics
     return RunTerms(J=J, tracking=tr, effort=ef, ise_x_e=m.ise_x_e, ise_y_e=m.ise_y_e,
@@ -161,8 +174,8 @@ def _run(theta, ini, veh, pl, ctx: Context, weights, space, options, controller)
 def _per_run_terms(theta, batch, ctx, weights, *, space, options, controller) -> RunTerms:
     f = partial(_run, ctx=ctx, weights=weights, space=space, options=options,
                 controller=controller)
-    return jax.vmap(f, in_axes=(None, 0, 0, 0))(theta, batch.initial, batch.vehicle,
-                                                batch.plant)
+    return jax.vmap(f, in_axes=(None, 0, 0, 0, 0))(theta, batch.initial, batch.vehicle,
+                                                   batch.plant, batch.keys)
 
 
 def _population_terms(thetas, batch, ctx, weights, *, space, options, controller) -> RunTerms:
@@ -170,14 +183,14 @@ def _population_terms(thetas, batch, ctx, weights, *, space, options, controller
     ``P*B``): a population of ``P`` candidates on one batch of ``B``, flattened."""
     f = partial(_run, ctx=ctx, weights=weights, space=space, options=options,
                 controller=controller)
-    return jax.vmap(f)(thetas, batch.initial, batch.vehicle, batch.plant)
+    return jax.vmap(f)(thetas, batch.initial, batch.vehicle, batch.plant, batch.keys)
 
 
 def _per_run_grads(theta, batch, ctx, weights, *, space, options, controller, mode):
     """``(∇_θ J_i, RunTerms)`` of every run of ``batch``."""
 
-    def one(th, ini, veh, pl):
-        t = _run(th, ini, veh, pl, ctx, weights, space, options, controller)
+    def one(th, ini, veh, pl, key):
+        t = _run(th, ini, veh, pl, key, ctx, weights, space, options, controller)
         return t.J, t
 
     if mode == "forward":
@@ -187,15 +200,15 @@ def _per_run_grads(theta, batch, ctx, weights, *, space, options, controller, mo
         # primal program rather than the larger JVP program: 10-15 % less tracing, the
         # same derivatives (central differences check them in tests/test_tuning.py).
         def all_runs(th):
-            t = jax.vmap(one, in_axes=(None, 0, 0, 0))(th, batch.initial, batch.vehicle,
-                                                       batch.plant)[1]
+            t = jax.vmap(one, in_axes=(None, 0, 0, 0, 0))(th, batch.initial, batch.vehicle,
+                                                          batch.plant, batch.keys)[1]
             return t.J, t
 
         return jax.jacfwd(all_runs, has_aux=True)(theta)
     # reverse: one cotangent per run, the scan's steps rematerialised
     # (SimOptions.checkpoint)
-    return jax.vmap(jax.grad(one, has_aux=True), in_axes=(None, 0, 0, 0))(
-        theta, batch.initial, batch.vehicle, batch.plant)
+    return jax.vmap(jax.grad(one, has_aux=True), in_axes=(None, 0, 0, 0, 0))(
+        theta, batch.initial, batch.vehicle, batch.plant, batch.keys)
 
 
 def _sharded(fn, devices: tuple):
@@ -341,6 +354,10 @@ class CostModel:
         controller: the :class:`auvjax.Controller` of every run (default: the paper's).
         params: its base parameters, whose tuned leaves θ replaces (default:
             ``controller.default_params(scenario)``).
+        navigation: ``None``, or an :class:`auvjax.navigators.Navigation` (its ``key``
+            a placeholder): every run's controller then reads the navigator's estimate,
+            with the run's noise key from ``Batch.keys`` (batches drawn with
+            ``navigation=True``); the gradient flows through sensors and filter.
 
     The compiled programs are cached by the static ``space``, ``options``,
     ``controller``, gradient mode and devices (and ``jit`` by batch shape), so two
@@ -351,7 +368,7 @@ class CostModel:
     def __init__(self, scenario, space, options: SimOptions, weights: CostWeights,
                  gradient: str = "forward", devices=None, plant=None, plant_errors=None,
                  controller=None, params=None, objective: str = "mean",
-                 cvar_alpha: float = 0.1):
+                 cvar_alpha: float = 0.1, navigation=None):
         check_objective(objective, cvar_alpha)
         self.obj = (objective, float(cvar_alpha))
         self._obj = objective_args(*self.obj)
@@ -371,7 +388,9 @@ class CostModel:
         self.plant_errors = {k: float(v) for k, v in (plant_errors or {}).items()}
         # every run has its own sampled vehicle; checked before tracing
         template, errors = plant_context(plant, self.plant_errors, True, options.dt, dtype)
-        self._ctx = Context(cast(scenario, dtype), cast(self.params, dtype), template, errors)
+        self.navigation = navigation
+        self._ctx = Context(cast(scenario, dtype), cast(self.params, dtype), template, errors,
+                            navigation)
         self._weights = cast(self.weights, dtype)
 
     def _programs(self, batch: Batch, n_runs=None):

@@ -38,7 +38,8 @@ import optax
 
 from auvjax import SCHEMA, ConfigError, MonteCarlo, SimOptions
 from auvjax.batch import check_seed, first_difference
-from auvjax.config import controller_spec, plant_errors, plant_from_config
+from auvjax.config import controller_spec, navigation_from_config, plant_errors, \
+    plant_from_config
 
 from ._cost import GRADIENTS, CostModel, CostWeights
 from ._loop import Outcome, checkpoint, drive, initial_state, restore
@@ -292,13 +293,17 @@ def _setup(cfg, s: TuneSettings, controller, params) -> _Setup:
     mc = MonteCarlo.from_section(cfg.sections.get("montecarlo"))
     space = s.space(params, controller, sc, mc)
     plant = plant_from_config(cfg)
+    navigation = navigation_from_config(cfg)
     model = CostModel(sc, space, s.sim_options(cfg.sim), s.weights(), gradient=s.gradient,
                       plant=plant, plant_errors=plant_errors(cfg), controller=controller,
-                      params=params, objective=s.objective, cvar_alpha=s.cvar_alpha)
+                      params=params, objective=s.objective, cvar_alpha=s.cvar_alpha,
+                      navigation=navigation)
     k_held, k_train = jax.random.split(jax.random.key(s.seed))
-    # fresh starts and fresh plants (the [montecarlo] plant spreads) in both
-    return _Setup(space=space, model=model, heldout=sample_batch(k_held, s.heldout, sc, mc, plant),
-                  draw=batch_sampler(s.batch, sc, mc, plant), theta0=space.to_theta(params),
+    # fresh starts, plants (the [montecarlo] plant spreads) and sensor noise in both
+    nav = navigation is not None
+    return _Setup(space=space, model=model,
+                  heldout=sample_batch(k_held, s.heldout, sc, mc, plant, nav),
+                  draw=batch_sampler(s.batch, sc, mc, plant, nav), theta0=space.to_theta(params),
                   key=k_train)
 
 

@@ -198,8 +198,11 @@ def navigation_from_sections(sections: dict, scenario: Scenario, sim: SimOptions
             raise ConfigError(str(exc)) from None
         return None
     navigator = EKF(**{f: nav_sec[f] for f in ("estimate_current", "estimate_bias")})
-    params = EKFParams(vehicle=scenario.vehicle,
-                       **{f: nav_sec[f] for f in EKFParams._fields[1:]})
+    # the filter clips its commanded forces to the vehicle's own limits ([plant], 0: none)
+    limits = tuple(float(sections.get("plant", {}).get(f"tau_{c}_max", 0.0)) or math.inf
+                   for c in "uvr")
+    params = EKFParams(vehicle=scenario.vehicle, tau_max=limits,
+                       **{f: nav_sec[f] for f in EKFParams._fields if f in nav_sec})
     navigation = Navigation(navigator=navigator, sensors=suite, params=params,
                             key=key if key is not None or check_only
                             else jax.random.key(nav_sec["seed"]),

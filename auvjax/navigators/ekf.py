@@ -13,8 +13,9 @@ the form of Fossen 2011 §10.3, :func:`auvjax._vehicle.current_forces`)::
     (u, v, r)'   = (2) at (u, v, r) under tau + Delta(u, v, r, R(psi)^T V_c)  (2)
     V_c' = w_c,   b' = w_b   (random walks)
 
-Prediction over a control period ``T_c = m dt`` under the held commanded forces: the
-mean by the simulator's RK4 (:func:`auvjax._rk4.rk4_step`) over the same ``m`` steps,
+Prediction over a control period ``T_c = m dt`` under the held commanded forces,
+clipped to the vehicle's thrust limits ``tau_max`` (the filter knows its own actuators'
+limits, not the plant's lag or thruster losses): the mean by the simulator's RK4 (:func:`auvjax._rk4.rk4_step`) over the same ``m`` steps,
 its Jacobian ``Phi = d x_{j+1} / d x_j`` by ``jax.jacfwd`` of those steps, and
 
     P^- = Phi P Phi^T + Q_d,   Q_d = (Phi Q_c Phi^T + Q_c) T_c / 2
@@ -70,6 +71,9 @@ class EKFParams(NamedTuple):
         p0_current: of each current component about its prior mean [m/s], > 0.
         current0_x: prior mean of the current's x component V_x [m/s] (0: unknown).
         current0_y: prior mean of its y component V_y [m/s].
+        tau_max: the thrust limits ``(tau_u [N], tau_v [N], tau_r [N m])`` the filter
+            clips the commanded forces to before predicting (``inf``: none; from the
+            ``[plant]`` limits in a configuration).
     """
 
     vehicle: Any = VehicleParams()
@@ -85,6 +89,7 @@ class EKFParams(NamedTuple):
     p0_current: Any = 0.3
     current0_x: Any = 0.0
     current0_y: Any = 0.0
+    tau_max: Any = (math.inf, math.inf, math.inf)
 
 
 #: The channels whose bias the filter can estimate, and the states they read.
@@ -129,7 +134,7 @@ class EKF(Navigator):
 
     def check(self, sensors, params) -> None:
         super().check(sensors, params)
-        for f in EKFParams._fields[1:]:
+        for f in EKFParams._fields[1:-1]:  # the noise levels and the prior
             v = getattr(params, f)
             if isinstance(v, jax.core.Tracer):
                 continue
@@ -141,6 +146,10 @@ class EKF(Navigator):
             if not (v >= 0 if f.startswith("q_") else v > 0) or v != v or v == float("inf"):
                 raise ValueError(f"navigation.{f} must be {'>= 0' if f.startswith('q_') else '> 0'}"
                                  f" and finite, got {v!r}")
+        for c, m in zip("uvr", params.tau_max):
+            if not isinstance(m, jax.core.Tracer) and not float(m) > 0:
+                raise ValueError(f"plant.tau_{c}_max: the filter's thrust limit must be > 0, "
+                                 f"got {float(m)!r}")
 
     def prior_sigma(self, params, sensors):
         p = params
@@ -163,6 +172,7 @@ class EKF(Navigator):
 
     def predict(self, state, tau, dt, steps, params, sensors) -> EKFState:
         lay = layout(self, sensors)
+        tau = tuple(jnp.clip(f, -m, m) for f, m in zip(tau, params.tau_max))
         rhs = lambda t, x: (process_rhs(x, tau, params.vehicle, lay), ())  # noqa: E731
 
         def propagate(x):
