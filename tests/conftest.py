@@ -27,12 +27,29 @@ os.environ.setdefault("AUVJAX_CPU_DEVICES", "1")
 os.environ.setdefault("AUVJAX_TRIG", "poly32")
 
 import jax  # noqa: E402
+import jax.monitoring  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 
 import pytest  # noqa: E402
 
 import auvjax as aj  # noqa: E402
+
+#: Compiles that validation itself does before any work (the paper path's initial
+#: cross-track error), not counted by :func:`compiles`.
+VALIDATION_COMPILES = ("jit(_initial_y_e)",)
+
+
+@pytest.fixture
+def compiles():
+    """The XLA compiles while a test runs (bad input must be refused before any)."""
+    n = []
+    listener = lambda event, duration, **kw: n.append(kw.get("fun_name")) if event.endswith(  # noqa: E731
+        "backend_compile_duration") and kw.get("fun_name") not in VALIDATION_COMPILES else None
+    jax.monitoring.register_event_duration_secs_listener(listener)
+    yield n
+    jax.monitoring.unregister_event_duration_listener(listener)
+
 
 #: Tolerances by dtype for quantities of order one.
 RTOL = {"float64": 1e-9, "float32": 1e-4}

@@ -12,7 +12,6 @@ import json
 import os
 import signal
 
-import jax.monitoring
 import pytest
 
 import auvjax as aj
@@ -33,19 +32,6 @@ COMMANDS = {
 
 #: Compiled while a configuration is validated, by design: ``load_config`` runs the
 #: controller's check, whose RK4 stiffness check evaluates the initial y_e on the path.
-VALIDATION_COMPILES = ("jit(_initial_y_e)",)
-
-
-@pytest.fixture
-def compiles():
-    n = []
-    listener = lambda event, duration, **kw: n.append(event) if event.endswith(
-        "backend_compile_duration") and kw.get("fun_name") not in VALIDATION_COMPILES else None
-    jax.monitoring.register_event_duration_secs_listener(listener)
-    yield n
-    jax.monitoring.unregister_event_duration_listener(listener)
-
-
 def _refused(argv, *needles, compiles=None):
     err = io.StringIO()
     with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):

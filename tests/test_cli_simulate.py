@@ -6,15 +6,12 @@ serves all of them (k_u, max_error are traced leaves). Bad input must be refused
 before anything is traced or compiled.
 """
 
-import contextlib
-import io
 import json
 import math
 import subprocess
 import sys
 import types
 
-import jax.monitoring
 import numpy as np
 import pytest
 
@@ -22,6 +19,7 @@ import auvjax as aj
 from auvjax import SCHEMA, summarize_run
 from auvjax.controllers.paper import transition_factor, transition_speeds
 from auvjax.cli import main
+from _cli import run_cli
 from _pkg import subprocess_env
 
 HORIZON = 20.0
@@ -29,13 +27,6 @@ SHORT = ["--set", f"sim.horizon={HORIZON}"]
 FIGURES = ("fig03_transition", "fig04_path", "fig05_errors", "fig06_velocities",
            "fig07_target_speed", "fig08_sideslip", "fig09_controls", "lyapunov")
 MAX_ERROR = 50.0
-
-
-def _main(argv):
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        rc = main(argv)
-    return rc, out.getvalue(), err.getvalue()
 
 
 def _load(d):
@@ -56,7 +47,7 @@ def runs(tmp_path_factory):
                         ("ku05", ["--set", "gains.k_u=0.5", "--no-figures"]),
                         ("diverged", ["--set", f"sim.max_error={MAX_ERROR}"])):
         d = base / name
-        rc, out, err = _main(["simulate", *SHORT, *extra, "--out", str(d)])
+        rc, out, err = run_cli(["simulate", *SHORT, *extra, "--out", str(d)])
         res[name] = (d, rc, out, err)
     return res
 
@@ -233,17 +224,6 @@ BAD = [
 ]
 
 
-@pytest.fixture
-def compiles():
-    """Counts XLA compiles while a test runs: bad input must be refused before any."""
-    n = []
-    listener = lambda event, duration, **kw: n.append(event) if event.endswith(
-        "backend_compile_duration") else None
-    jax.monitoring.register_event_duration_secs_listener(listener)
-    yield n
-    jax.monitoring.unregister_event_duration_listener(listener)
-
-
 def _check_refused(argv, field, tmp_path, capsys, compiles):
     out = tmp_path / "out"
     rc = main(["simulate", *argv, "--out", str(out)])
@@ -352,7 +332,7 @@ def test_saved_config_reruns_the_run_bit_for_bit(runs, tmp_path):
     """``simulate --config DIR/config.toml`` redoes the run: the same trajectory.npz,
     byte for byte, and the same summary (its timings aside)."""
     d = runs["ku05"][0]
-    rc, _, err = _main(["simulate", "--config", str(d / "config.toml"), "--no-figures",
+    rc, _, err = run_cli(["simulate", "--config", str(d / "config.toml"), "--no-figures",
                         "--out", str(tmp_path / "again")])
     assert rc == 0, err
     assert (tmp_path / "again" / "trajectory.npz").read_bytes() == \

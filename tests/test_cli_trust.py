@@ -18,9 +18,7 @@ Batches use the shape of tests/test_mc_resume.py (chunk 4, 50 s at dt = 0.05, fl
 simulate runs that of tests/test_cli_errors.py (1-s horizon): compiles are shared.
 """
 
-import contextlib
 import errno
-import io
 import json
 import math
 import os
@@ -30,7 +28,6 @@ import sys
 import tempfile
 import time
 
-import jax.monitoring
 import matplotlib.figure
 import numpy as np
 import pytest
@@ -40,6 +37,7 @@ from hypothesis import strategies as st
 
 import auvjax as aj
 from auvjax.cli import main
+from _cli import run_cli
 from auvjax.outputs import save_figure, save_npz
 
 LOCK = ".auvjax.lock"  # the lock's documented name (auvjax --help, docs/guide.md)
@@ -52,25 +50,8 @@ TUNE = ["tune", "--steps", "1000", "--no-progress", "--no-figures", "--cpu-devic
         "--set", "tuning.heldout=4"]
 
 
-def _main(argv):
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        rc = main(argv)
-    return rc, out.getvalue(), err.getvalue()
-
-
-@pytest.fixture
-def compiles():
-    n = []
-    listener = lambda event, duration, **kw: n.append(kw.get("fun_name")) if event.endswith(
-        "backend_compile_duration") and kw.get("fun_name") != "jit(_initial_y_e)" else None
-    jax.monitoring.register_event_duration_secs_listener(listener)
-    yield n
-    jax.monitoring.unregister_event_duration_listener(listener)
-
-
 def _refused(argv, *needles, compiles=None):
-    rc, _, err = _main(argv)
+    rc, _, err = run_cli(argv)
     lines = err.strip().splitlines()
     assert rc == 2, err
     assert len(lines) == 1 and lines[0].startswith("auvjax: error: "), err
@@ -124,7 +105,7 @@ def test_stale_lock_is_reported_and_force_clears_it(tmp_path, compiles):
     assert (out / LOCK).exists()  # SIGKILL: nothing could remove it
     _refused(BATCH + ["--n", "4", "--out", str(out)], "stale lock", f"process {p.pid}",
              "no longer running", "--force", compiles=compiles)
-    rc, _, err = _main(BATCH + ["--n", "4", "--force", "--out", str(out)])
+    rc, _, err = run_cli(BATCH + ["--n", "4", "--force", "--out", str(out)])
     assert rc == 0, err
     assert not (out / LOCK).exists()
     with np.load(out / "runs.npz") as z:
@@ -209,7 +190,7 @@ def test_environment_failure_is_one_line_and_exit_3(exc, needle, tmp_path, monke
         return real(src, dst, *a, **k)
 
     monkeypatch.setattr(os, "replace", failing)
-    rc, _, err = _main(SIM + ["--out", str(tmp_path / "o")])
+    rc, _, err = run_cli(SIM + ["--out", str(tmp_path / "o")])
     lines = err.strip().splitlines()
     assert rc == 3, err
     assert "Traceback" not in err and len(lines) == 1 and needle in lines[0], err
@@ -296,7 +277,7 @@ def test_simulate_cost_scales_with_the_samples():
 @pytest.fixture(scope="module")
 def largest_seed(tmp_path_factory):
     d = tmp_path_factory.mktemp("seed")
-    rc, _, err = _main(BATCH + ["--n", "4", "--seed", str(MAX_SEED), "--out", str(d)])
+    rc, _, err = run_cli(BATCH + ["--n", "4", "--seed", str(MAX_SEED), "--out", str(d)])
     assert rc == 0, err
     return d
 
@@ -407,7 +388,7 @@ def test_fuzz_set_never_crashes(setting):
     signal.alarm(60)
     try:
         with tempfile.TemporaryDirectory() as d:
-            rc, _, err = _main(SIM + ["--set", setting, "--out", os.path.join(d, "o")])
+            rc, _, err = run_cli(SIM + ["--set", setting, "--out", os.path.join(d, "o")])
     except _Hang:
         pytest.fail(f"--set {setting}: still running after 60 s")
     finally:

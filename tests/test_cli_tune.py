@@ -7,9 +7,7 @@ so the compiled cost is shared; ``[sim]`` is set to the training horizon so that
 report needs no 150-s evaluation.
 """
 
-import contextlib
 import csv
-import io
 import json
 import math
 import signal
@@ -22,7 +20,7 @@ import pytest
 from _pkg import subprocess_env
 
 import auvjax as aj
-from auvjax.cli import main
+from _cli import run_cli
 
 # the figures simulate at the training dt, which the stiffness check warns about
 pytestmark = pytest.mark.filterwarnings("ignore:sim.dt = 0.05 exceeds")
@@ -37,17 +35,10 @@ ARGS = ["tune", "--steps", str(STEPS), "--no-progress", "--cpu-devices", "1"] + 
     a for s in SETTINGS for a in ("--set", s)]
 
 
-def _main(argv):
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        rc = main(argv)
-    return rc, out.getvalue(), err.getvalue()
-
-
 @pytest.fixture(scope="module")
 def full(tmp_path_factory):
     d = tmp_path_factory.mktemp("tune_full")
-    rc, out, err = _main(ARGS + ["--out", str(d)])
+    rc, out, err = run_cli(ARGS + ["--out", str(d)])
     assert rc == 0, err
     assert "held-out cost" in out
     return d
@@ -124,14 +115,14 @@ def test_resume_after_a_kill_gives_the_uninterrupted_gains(sig, full, tmp_path):
         assert "Traceback" not in stderr
     else:  # the lock of --out is left, stale: reported, cleared by --force
         assert p.returncode == -signal.SIGKILL
-        rc, _, err = _main(ARGS + ["--no-figures", "--out", str(out), "--resume"])
+        rc, _, err = run_cli(ARGS + ["--no-figures", "--out", str(out), "--resume"])
         assert rc == 2 and "stale lock" in err and "--force" in err, err
     assert not (out / "gains.json").exists()
     with np.load(ckpt) as z:
         stopped_at = json.loads(str(z["meta"]))["step"]
     assert 1 <= stopped_at < STEPS
     force = ["--force"] if sig == signal.SIGKILL else []
-    rc, _, err = _main(ARGS + force + ["--no-figures", "--out", str(out), "--resume"])
+    rc, _, err = run_cli(ARGS + force + ["--no-figures", "--out", str(out), "--resume"])
     assert rc == 0, err
     a = json.loads((full / "gains.json").read_text())
     b = json.loads((out / "gains.json").read_text())
@@ -145,7 +136,7 @@ def test_resume_after_a_kill_gives_the_uninterrupted_gains(sig, full, tmp_path):
 def test_saved_config_reruns_the_tune(full, tmp_path):
     """``tune --config DIR/config.toml`` (every flag of the first run folded in) redoes
     the tune: the same gains and the same history, timings aside."""
-    rc, _, err = _main(["tune", "--config", str(full / "config.toml"), "--no-progress",
+    rc, _, err = run_cli(["tune", "--config", str(full / "config.toml"), "--no-progress",
                         "--no-figures", "--out", str(tmp_path)])
     assert rc == 0, err
     assert (tmp_path / "gains.toml").read_bytes() == (full / "gains.toml").read_bytes()

@@ -7,8 +7,6 @@ runs of one controller share one compiled program; bad input is refused before a
 compile.
 """
 
-import contextlib
-import io
 import json
 import tomllib
 
@@ -18,7 +16,7 @@ import numpy as np
 import pytest
 
 import auvjax as aj
-from auvjax.cli import main
+from _cli import run_cli
 from auvjax import ILOSPIDController, ILOSPIDParams, PaperCurrentController, PaperCurrentParams
 from auvjax.config import CONTROLLERS
 from auvjax.reports import tail_window
@@ -26,24 +24,6 @@ from auvjax.reports import tail_window
 HORIZON = 5.0
 SHORT = ["--set", f"sim.horizon={HORIZON}"]
 NAMES = ("paper", "paper-current", "ilos-pid")
-
-
-def _main(argv):
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        rc = main(argv)
-    return rc, out.getvalue(), err.getvalue()
-
-
-@pytest.fixture
-def compiles():
-    """Counts XLA compiles while a test runs."""
-    n = []
-    listener = lambda event, duration, **kw: n.append(event) if event.endswith(  # noqa: E731
-        "backend_compile_duration") else None
-    jax.monitoring.register_event_duration_secs_listener(listener)
-    yield n
-    jax.monitoring.unregister_event_duration_listener(listener)
 
 
 # --- configuration -----------------------------------------------------------------
@@ -115,7 +95,7 @@ BAD = [
 @pytest.mark.parametrize("argv,field", BAD, ids=[" ".join(a[1::2]) for a, _ in BAD])
 def test_bad_controller_input_refused(argv, field, tmp_path, compiles):
     out = tmp_path / "out"
-    rc, _, err = _main(["simulate", *SHORT, *argv, "--out", str(out)])
+    rc, _, err = run_cli(["simulate", *SHORT, *argv, "--out", str(out)])
     lines = err.strip().splitlines()
     assert rc == 2 and len(lines) == 1, err
     assert lines[0].startswith("auvjax: error: ") and field in lines[0]
@@ -129,10 +109,10 @@ def test_cross_controller_key_names_its_owner():
 
 def test_bad_compare_controllers_refused(tmp_path, compiles):
     for arg, field in (("paper,pid9", "pid9"), ("paper,paper", "twice"), (",", "--controllers")):
-        rc, _, err = _main(["compare", *SHORT, "--controllers", arg, "--out", str(tmp_path)])
+        rc, _, err = run_cli(["compare", *SHORT, "--controllers", arg, "--out", str(tmp_path)])
         assert rc == 2 and len(err.strip().splitlines()) == 1 and field in err, err
     # without --controllers, compare runs the paper's modes: ilos-pid has none
-    rc, _, err = _main(["compare", *SHORT, "--set", "controller.type=ilos-pid",
+    rc, _, err = run_cli(["compare", *SHORT, "--set", "controller.type=ilos-pid",
                         "--out", str(tmp_path)])
     assert rc == 2 and "--controllers" in err
     assert not compiles
@@ -141,7 +121,7 @@ def test_bad_compare_controllers_refused(tmp_path, compiles):
 # --- auvjax controllers ------------------------------------------------------------
 
 def test_controllers_command_lists_every_parameter():
-    rc, out, _ = _main(["controllers"])
+    rc, out, _ = run_cli(["controllers"])
     assert rc == 0
     for name, params in (("paper-current", PaperCurrentParams), ("ilos-pid", ILOSPIDParams)):
         assert name in out
@@ -154,7 +134,7 @@ def test_controllers_command_lists_every_parameter():
 
 @pytest.mark.parametrize("name", NAMES)
 def test_controllers_show_prints_a_loadable_section(name):
-    rc, out, _ = _main(["controllers", "--show", name])
+    rc, out, _ = run_cli(["controllers", "--show", name])
     assert rc == 0
     block = out.split("[controller]\n", 1)[1].split("\n\n", 1)[0]
     doc = tomllib.loads("[controller]\n" + "\n".join(line.strip() for line in
@@ -168,7 +148,7 @@ def test_controllers_show_prints_a_loadable_section(name):
 
 
 def test_controllers_show_unknown_name():
-    rc, _, err = _main(["controllers", "--show", "pid9"])
+    rc, _, err = run_cli(["controllers", "--show", "pid9"])
     assert rc == 2 and "controller.type" in err and "ilos-pid" in err
 
 
@@ -177,7 +157,7 @@ def test_controllers_show_unknown_name():
 @pytest.fixture(scope="module")
 def compared(tmp_path_factory):
     d = tmp_path_factory.mktemp("compare")
-    rc, out, err = _main(["compare", *SHORT, "--controllers", ",".join(NAMES),
+    rc, out, err = run_cli(["compare", *SHORT, "--controllers", ",".join(NAMES),
                           "--out", str(d)])
     assert rc == 0, err
     return d, json.loads((d / "compare.json").read_text())
@@ -268,7 +248,7 @@ def simulated(tmp_path_factory):
                                       "--set", "controller.Delta=8.0"]),
                         ("paper-current", ["--set", "controller.type=paper-current"])):
         d = base / name
-        rc, out, err = _main(["simulate", *SHORT, *extra, "--out", str(d)])
+        rc, out, err = run_cli(["simulate", *SHORT, *extra, "--out", str(d)])
         assert rc == 0, err
         runs[name] = d
     return runs
@@ -305,7 +285,7 @@ def test_set_controller_key_reaches_the_run(simulated):
 
 def test_animate_from_a_non_paper_run(simulated, tmp_path):
     gif = tmp_path / "a.gif"
-    rc, out, err = _main(["animate", "--from", str(simulated["ilos-pid"]), "--out", str(gif),
+    rc, out, err = run_cli(["animate", "--from", str(simulated["ilos-pid"]), "--out", str(gif),
                           "--max-frames", "5"])
     assert rc == 0, err
     assert gif.stat().st_size > 0 and "5 frames" in out
@@ -313,7 +293,7 @@ def test_animate_from_a_non_paper_run(simulated, tmp_path):
 
 def test_montecarlo_with_a_non_paper_controller(tmp_path):
     d = tmp_path / "mc"
-    rc, out, err = _main(["montecarlo", *SHORT, "--set", "controller.type=ilos-pid",
+    rc, out, err = run_cli(["montecarlo", *SHORT, "--set", "controller.type=ilos-pid",
                           "--set", "montecarlo.n_trajectories=2", "--n", "4",
                           "--precision", "float64", "--no-progress", "--out", str(d)])
     assert rc == 0, err
@@ -336,7 +316,7 @@ def test_tune_a_non_paper_controller_by_name(tmp_path):
     the runs use that controller, and gains.toml (with its type) loads back into
     ``simulate --config``, giving the tuned values."""
     out = tmp_path / "tune"
-    rc, _, err = _main(["tune", "--steps", "2", "--batch", "2", "--set", "tuning.heldout=2",
+    rc, _, err = run_cli(["tune", "--steps", "2", "--batch", "2", "--set", "tuning.heldout=2",
                         "--set", "tuning.horizon=2", "--set", "sim.horizon=2",
                         "--set", "sim.dt=0.02", "--set", "controller.type=ilos-pid",
                         "--tune", "Delta,omega_n", "--no-figures", "--no-progress",
@@ -353,6 +333,6 @@ def test_tune_a_non_paper_controller_by_name(tmp_path):
     assert p.Delta == secs["controller"]["Delta"] and p.omega_n == secs["controller"]["omega_n"]
     assert p.sigma == ILOSPIDParams().sigma  # an untuned key keeps its default
     # a paper gain is not a parameter of ilos-pid
-    rc, _, err = _main(["tune", "--steps", "1", "--set", "controller.type=ilos-pid",
+    rc, _, err = run_cli(["tune", "--steps", "1", "--set", "controller.type=ilos-pid",
                         "--tune", "k2", "--out", str(tmp_path / "bad")])
     assert rc == 2 and "tuning.tune" in err and "k2" in err

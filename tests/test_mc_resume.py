@@ -7,8 +7,6 @@ killed runs happen in subprocesses (``python -m auvjax``, as a scheduler would s
 them, importing the auvjax under test), the reference and the resumes in this process.
 """
 
-import contextlib
-import io
 import shutil
 import signal
 import subprocess
@@ -20,7 +18,7 @@ import numpy as np
 import pytest
 from _pkg import subprocess_env
 
-from auvjax.cli import main
+from _cli import run_cli
 
 N, CHUNK = 40, 4
 ARGS = ["montecarlo", "--n", str(N), "--chunk", str(CHUNK), "--seed", "3",
@@ -29,10 +27,8 @@ ARGS = ["montecarlo", "--n", str(N), "--chunk", str(CHUNK), "--seed", "3",
 
 
 def _main(argv):
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        rc = main(argv)
-    return rc, err.getvalue()
+    rc, _, err = run_cli(argv)
+    return rc, err
 
 
 def _arrays(d):
