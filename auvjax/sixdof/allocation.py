@@ -13,16 +13,17 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from .._numerics import atan2
 from .actuators import RHO, Actuators6, Controls6, Propeller, actuator_forces
 from .kinematics import euler_rate_matrix, rotation
 from .kinetics import coriolis, hydrodynamic_forces, mass_matrix, restoring
-from .rhs import PlantState6
-from .vehicle import Vehicle6
+from .rhs import PlantState6, current_body, relative_velocity
+from .vehicle import Vehicle6, _mass_matrix_np
 
 __all__ = ["Course", "course", "course_rates", "shaft_speed_for", "Allocation", "allocate",
-           "model_acceleration"]
+           "model_acceleration", "free_acceleration", "inverse_mass"]
 
 
 class Course(NamedTuple):
@@ -105,32 +106,62 @@ class Allocation(NamedTuple):
     nu_dot: jnp.ndarray
 
 
+def _solve3(A, b):
+    """``A^{-1} b`` of a 3 x 3 ``A`` by its adjugate (a closed form, small to compile)."""
+    c0, c1, c2 = jnp.cross(A[1], A[2]), jnp.cross(A[2], A[0]), jnp.cross(A[0], A[1])
+    adj = jnp.stack([c0, c1, c2], axis=1)
+    return adj @ b / (A[0] @ c0)
+
+
 def _lstsq(J, r, eps=1e-12):
-    """``(J^T J + eps I)^{-1} J^T r``: a column of an absent or saturated actuator
-    (zero) gets a zero command, the others the exact solve."""
+    """``(J^T J + eps I)^{-1} J^T r`` for a 3 x 3 ``J``: a column of an absent or
+    saturated actuator (zero) gets a zero command, the others the exact solve."""
     JtJ = J.T @ J
     scale = jnp.maximum(jnp.max(jnp.abs(jnp.diag(JtJ))), 1e-30)
-    return jnp.linalg.solve(JtJ + eps * scale * jnp.eye(J.shape[1], dtype=J.dtype), J.T @ r)
+    return _solve3(JtJ + eps * scale * jnp.eye(3, dtype=J.dtype), J.T @ r)
+
+
+def inverse_mass(vehicle: Vehicle6, dtype=float):
+    """``M^{-1}`` of ``M = M_RB + M_A``: in NumPy when the coefficients are numbers
+    (a constant of the compiled program), else by :func:`jax.numpy.linalg.inv`."""
+    try:
+        return jnp.asarray(np.linalg.inv(_mass_matrix_np(vehicle)), dtype)
+    except (TypeError, jax.errors.TracerArrayConversionError, jax.errors.ConcretizationTypeError):
+        return jnp.linalg.inv(mass_matrix(vehicle, dtype))
+
+
+def free_acceleration(vehicle: Vehicle6, Minv, x: PlantState6, current=None):
+    """The part of :func:`auvjax.sixdof.plant_rhs`'s ``nu_dot`` without the actuators'
+    forces, in the NED current ``current`` (3,) [m/s] (``None``: still water), from a
+    given ``Minv = M^{-1}`` (the plant solves with ``M`` itself, equal to round-off):
+    ``nu_dot = free + Minv tau_act(nu_r)``."""
+    body = x.body
+    nu_r = relative_velocity(body, current)
+    M = mass_matrix(vehicle, nu_r.dtype)
+    acc = Minv @ (hydrodynamic_forces(vehicle, nu_r) - coriolis(M, nu_r) @ nu_r
+                  - restoring(vehicle, body.eta))
+    if current is None:
+        return acc
+    nu_c = current_body(body.eta, current)
+    return acc + jnp.concatenate([-jnp.cross(body.nu[3:], nu_c[:3]), jnp.zeros(3, acc.dtype)])
 
 
 def model_acceleration(vehicle: Vehicle6, act: Actuators6, Minv, x: PlantState6,
-                       cmd: Controls6):
-    """``nu_dot`` of :func:`auvjax.sixdof.plant_rhs` in still water with the fins at
-    ``x.delta``, from a given ``Minv = M^{-1}`` (the controller computes it once per
-    evaluation; the plant solves with ``M`` itself, equal to round-off)."""
-    body = x.body
-    nu = body.nu
+                       cmd: Controls6, current=None):
+    """``nu_dot`` of :func:`auvjax.sixdof.plant_rhs` under ``cmd`` with the fins at
+    ``x.delta`` (:func:`free_acceleration` plus the actuators)."""
+    nu_r = relative_velocity(x.body, current)
     applied = cmd._replace(delta_r=x.delta[0], delta_s=x.delta[1])
-    M = mass_matrix(vehicle, nu.dtype)
-    f = (actuator_forces(act, nu, applied) + hydrodynamic_forces(vehicle, nu)
-         - coriolis(M, nu) @ nu - restoring(vehicle, body.eta))
-    return Minv @ f
+    return (free_acceleration(vehicle, Minv, x, current)
+            + Minv @ actuator_forces(act, nu_r, applied))
 
 
 def allocate(vehicle: Vehicle6, act: Actuators6, Minv, x: PlantState6, u_dot_d,
-             beta_dot_fa, alpha_dot_fa, f) -> Allocation:
+             beta_dot_fa, alpha_dot_fa, f, current=None) -> Allocation:
     """Surge force and tunnel commands at the plant state ``x``, fins at the servo's
-    present angles ``x.delta``; ``Minv = M^{-1}``.
+    present angles ``x.delta``; ``Minv = M^{-1}``; ``current``: the NED current the
+    model assumes (``None``: still water). ``u_dot_d`` is the rate of the surge speed
+    through the water.
 
     1. The fully-actuated stage (the paper's (21)-(26) in each plane): the thrust and
        the two tunnel commands ``w = (X_p, y_t, z_t)`` for which the plant gives
@@ -146,9 +177,10 @@ def allocate(vehicle: Vehicle6, act: Actuators6, Minv, x: PlantState6, u_dot_d,
     eta, nu = body.eta, body.nu
     dtype = nu.dtype
     zero, one = jnp.zeros((), dtype), jnp.ones((), dtype)
-    U = _safe_sqrt(nu[:3] @ nu[:3])
+    nu_r = relative_velocity(body, current)
+    U = _safe_sqrt(nu_r[:3] @ nu_r[:3])
     # the thrust curve is affine in X_p > 0 only: linearise about a forward thrust
-    T0 = jnp.maximum(-(vehicle.X_u * nu[0] + vehicle.X_uu * nu[0] * jnp.abs(nu[0])), 1.0)
+    T0 = jnp.maximum(-(vehicle.X_u * nu_r[0] + vehicle.X_uu * nu_r[0] * jnp.abs(nu_r[0])), 1.0)
 
     def command(w):
         return Controls6(x.delta[0], x.delta[1], shaft_speed_for(act.propeller, w[0], U),
@@ -156,9 +188,11 @@ def allocate(vehicle: Vehicle6, act: Actuators6, Minv, x: PlantState6, u_dot_d,
 
     w0 = jnp.stack([T0, zero, zero])
     cmd0 = command(w0)
-    a0 = model_acceleration(vehicle, act, Minv, x, cmd0)
+    free = free_acceleration(vehicle, Minv, x, current)
+    acc = lambda c: free + Minv @ actuator_forces(act, nu_r, c)
+    a0 = acc(cmd0)
     # columns of nu_dot in (X_p, y_t, z_t): M^{-1} times the force per command
-    tun = lambda y, z: actuator_forces(act, nu, cmd0._replace(y_tunnel=y, z_tunnel=z))
+    tun = lambda y, z: actuator_forces(act, nu_r, cmd0._replace(y_tunnel=y, z_tunnel=z))
     _, f_y = jax.jvp(lambda y: tun(y, zero), (zero,), (one,))
     _, f_z = jax.jvp(lambda z: tun(zero, z), (zero,), (one,))
     e_x = jnp.zeros(6, dtype).at[0].set(1.0)
@@ -166,7 +200,8 @@ def allocate(vehicle: Vehicle6, act: Actuators6, Minv, x: PlantState6, u_dot_d,
 
     def outputs(nu_dot):
         chi_dot, gamma_dot, psi_dot, theta_dot = course_rates(eta, nu, nu_dot)
-        return jnp.stack([nu_dot[0], chi_dot - psi_dot, theta_dot - gamma_dot])
+        u_r_dot = nu_dot[0] - _surge_current_rate(body, current, nu_dot)
+        return jnp.stack([u_r_dot, chi_dot - psi_dot, theta_dot - gamma_dot])
 
     g0, Dg = jax.linearize(outputs, a0)
     J = jax.vmap(Dg, in_axes=1, out_axes=1)(B)
@@ -176,5 +211,13 @@ def allocate(vehicle: Vehicle6, act: Actuators6, Minv, x: PlantState6, u_dot_d,
     safe = jnp.where(J[0, 0] != 0, J[0, 0], 1.0)
     w_bl = w_bl.at[0].add(jnp.where(J[0, 0] != 0, (u_dot_d - u_dot_bl) / safe, 0.0))
     cmd = command(w_bl)
-    return Allocation(cmd, w_fa[1], w_fa[2], f,
-                      model_acceleration(vehicle, act, Minv, x, cmd))
+    return Allocation(cmd, w_fa[1], w_fa[2], f, acc(cmd))
+
+
+def _surge_current_rate(body, current, nu_dot):
+    """``d/dt`` of the current's surge component ``(R^T v_c)_x`` [m/s^2] (0 without a
+    current): ``-(omega x R^T v_c)_x``, the body turning in a constant current."""
+    if current is None:
+        return jnp.zeros((), nu_dot.dtype)
+    nu_c = current_body(body.eta, current)
+    return -jnp.cross(body.nu[3:], nu_c[:3])[0]

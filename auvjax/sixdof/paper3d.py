@@ -44,12 +44,12 @@ import jax.numpy as jnp
 
 from .._numerics import atan2, sinc, wrap_angle
 from ..controllers.paper.transition import Transition, transition_factor
-from .allocation import allocate, course, course_rates, model_acceleration
+from .actuators import actuator_forces
+from .allocation import allocate, course, course_rates, inverse_mass
 from .kinematics import eta_dot
-from .kinetics import mass_matrix
 from .loop import Output6
 from .paths import errors3, target_frame
-from .rhs import PlantState6, State6
+from .rhs import PlantState6, State6, relative_velocity
 
 __all__ = ["Paper3DParams", "Paper3DSignals", "Paper3D", "check_paper3d", "paper3d_signals"]
 
@@ -68,6 +68,9 @@ class Paper3DParams(NamedTuple):
             -]: ``V1 = (x_e^2 mu_h + y_e^2 mu_h + z_e^2 mu_v + psi_t^2 + theta_t^2) / 2``;
             the cross terms of the course and flight-path laws scale with them.
         transition: the thresholds ``u1 < u2`` of (28)-(29) [m/s].
+        current: ``None`` (the controller is not told of a current: its model is the
+            still-water plant) or the NED current (3,) [m/s] its model assumes (told;
+            certainty equivalence, as the 3-DOF ``paper-current``).
     """
 
     U_d: float = 1.5
@@ -88,12 +91,13 @@ class Paper3DParams(NamedTuple):
     mu_h: float = 0.05
     mu_v: float = 0.05
     transition: Transition = Transition(0.5, 1.5)
+    current: tuple | None = None
 
 
 def check_paper3d(params: Paper3DParams, prefix: str = "paper3d") -> None:
     """``ValueError`` naming ``<prefix>.<field>`` unless the parameters are finite, the
     gains, look-aheads, ``U_d`` and ``tau_fin`` > 0 and ``0 < u1 < u2``."""
-    for name in Paper3DParams._fields[:-1]:
+    for name in Paper3DParams._fields[:-2]:
         value = getattr(params, name)
         if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
             raise ValueError(f"{prefix}.{name} must be a finite number, got {value!r}")
@@ -107,7 +111,8 @@ def check_paper3d(params: Paper3DParams, prefix: str = "paper3d") -> None:
 class Paper3DSignals(NamedTuple):
     """What the law computed: the errors, LOS angles and their errors, side-slip and angle
     of attack, the blend ``f``, the rate references, the virtual fin angles, the
-    fully-actuated tunnel forces ``y2, z2`` [N], ``V1, V2`` and ``V2_dot_design`` (the
+    fully-actuated tunnel forces ``y2, z2`` [N] and the blended commands ``y_tunnel,
+    z_tunnel`` [N], ``V1, V2`` and ``V2_dot_design`` (the
     negative part of ``V2_dot`` the design guarantees)."""
 
     x_e: jnp.ndarray
@@ -126,17 +131,26 @@ class Paper3DSignals(NamedTuple):
     delta_s_star: jnp.ndarray
     y2: jnp.ndarray
     z2: jnp.ndarray
+    y_tunnel: jnp.ndarray
+    z_tunnel: jnp.ndarray
     V1: jnp.ndarray
     V2: jnp.ndarray
     V2_dot_design: jnp.ndarray
 
 
-def _los(p: Paper3DParams, path, position, eta):
-    """``(psi_los, gamma_los)`` (6) of each plane, functions of position and ``eta``."""
-    err = errors3(target_frame(path, eta), position)
-    dt = err.cross.dtype
-    return (atan2(-err.cross, jnp.asarray(p.delta_h, dt)),
-            atan2(err.vertical, jnp.asarray(p.delta_v, dt)))
+def _los_rates(p: Paper3DParams, frame, err, v_ned, s_dot):
+    """``(psi_los_dot, gamma_los_dot)``: the rates of (6) in each plane from those of the
+    errors, ``e_dot = R^T v_ned - s_dot e_1 - Omega x e`` with the target frame's angular
+    velocity ``Omega = pi_h_dot (-sin c, 0, cos c) + c_dot (0, 1, 0)`` in its own axes
+    (``R = R_z(pi_h) R_y(c)``)."""
+    h_dot, c_dot = frame.dheading_ds * s_dot, frame.dclimb_ds * s_dot
+    sc, cc = jnp.sin(frame.climb), jnp.cos(frame.climb)
+    Omega = jnp.stack([-h_dot * sc, c_dot, h_dot * cc])
+    e = jnp.stack([err.along, err.cross, err.vertical])
+    e_dot = frame.R.T @ v_ned - s_dot * jnp.eye(3, dtype=e.dtype)[0] - jnp.cross(Omega, e)
+    y, z = err.cross, err.vertical
+    return (-p.delta_h * e_dot[1] / (y * y + p.delta_h ** 2),
+            p.delta_v * e_dot[2] / (z * z + p.delta_v ** 2))
 
 
 def _quotients(psi_e, psi_los, gamma_e, gamma_los, climb):
@@ -167,20 +181,21 @@ def _reference(p: Paper3DParams, path, vehicle, act, Minv, z):
     frame = target_frame(path, eta_p)
     err = errors3(frame, eta[:3])
     crs = course(eta, nu)
-    psi_los, gamma_los = _los(p, path, eta[:3], eta_p)
+    dt = err.cross.dtype
+    psi_los = atan2(-err.cross, jnp.asarray(p.delta_h, dt))
+    gamma_los = atan2(err.vertical, jnp.asarray(p.delta_v, dt))
     psi_e = wrap_angle(crs.chi - frame.heading)
     gamma_e = crs.gamma - frame.climb
     psi_t, theta_t = psi_e - psi_los, gamma_e - gamma_los
     s_dot = p.k1 * err.along + frame.R[:, 0] @ crs.v_ned
-    u = nu[0]
+    u = relative_velocity(x.body, p.current)[0]  # surge speed through the water
     f = transition_factor(jnp.maximum(u, 1e-3), p.transition, p.k_u)
     alloc = allocate(vehicle, act, Minv, x, -p.k4 * (u - p.U_d), -p.k5 * (crs.beta - p.beta_d),
-                     -p.k5v * (crs.alpha - p.alpha_d), f)
+                     -p.k5v * (crs.alpha - p.alpha_d), f, p.current)
     nu_dot = alloc.nu_dot
     chi_dot, gamma_dot, psi_dot, theta_dot = course_rates(eta, nu, nu_dot)
     eta_p_dot = s_dot / frame.sigma
-    _, (psi_los_dot, gamma_los_dot) = jax.jvp(lambda q, e: _los(p, path, q, e),
-                                              (eta[:3], eta_p), (crs.v_ned, eta_p_dot))
+    psi_los_dot, gamma_los_dot = _los_rates(p, frame, err, crs.v_ned, s_dot)
     S_h, S_v = _quotients(psi_e, psi_los, gamma_e, gamma_los, frame.climb)
     chi_dot_d = frame.dheading_ds * s_dot + psi_los_dot - p.k2 * psi_t - p.mu_h * err.cross * crs.v_H * S_h
     gamma_dot_d = (frame.dclimb_ds * s_dot + gamma_los_dot - p.k2v * theta_t
@@ -217,23 +232,26 @@ class Paper3D:
         p = params
         body = x.body
         z = (body.eta, body.nu, x.delta, jnp.asarray(eta, body.eta.dtype))
-        Minv = jnp.linalg.inv(mass_matrix(vehicle, body.nu.dtype))
+        Minv = inverse_mass(vehicle, body.nu.dtype)
         (r_d, q_d), lin, aux = jax.linearize(
             lambda z_: _reference(p, path, vehicle, act, Minv, z_), z, has_aux=True)
         r_d_dot, q_d_dot = lin(aux.flow)
         phi, theta = body.eta[3], body.eta[4]
         sf, cf, ct = jnp.sin(phi), jnp.cos(phi), jnp.cos(theta)
-        e_r, e_q, e_u = body.nu[5] - r_d, body.nu[4] - q_d, body.nu[0] - p.U_d
+        e_r, e_q = body.nu[5] - r_d, body.nu[4] - q_d
+        e_u = relative_velocity(body, p.current)[0] - p.U_d
         r_dot_d = r_d_dot - p.k3 * e_r - aux.psi_t * cf / ct + aux.theta_t * sf
         q_dot_d = q_d_dot - p.k3v * e_q - aux.psi_t * sf / ct - aux.theta_t * cf
         cmd = aux.alloc.controls
         delta = jnp.stack(x.delta)
 
-        def acc(d):
-            xd = x._replace(delta=(d[0], d[1]))
-            return model_acceleration(vehicle, act, Minv, xd, cmd)[jnp.array([5, 4])]
-
-        a0, J = acc(delta), jax.jacfwd(acc)(delta)
+        # (r_dot, q_dot) are affine in the fin angles: columns Minv d(tau_act)/d(delta)
+        nu_r = relative_velocity(body, p.current)
+        fin_tau = lambda d: actuator_forces(act, nu_r, cmd._replace(delta_r=d[0], delta_s=d[1]))
+        D = jax.vmap(lambda e: jax.jvp(fin_tau, (delta,), (e,))[1], out_axes=1)(
+            jnp.eye(2, dtype=delta.dtype))
+        J = (Minv @ D)[jnp.array([5, 4])]
+        a0 = aux.alloc.nu_dot[jnp.array([5, 4])]
         det = J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]
         scale = jnp.maximum(jnp.abs(J).max(), 1e-12) ** 2
         det = jnp.where(jnp.abs(det) > 1e-9 * scale, det, 1e-9 * scale)
@@ -251,7 +269,8 @@ class Paper3D:
         V2_dot = aux.neg - p.k3 * e_r ** 2 - p.k3v * e_q ** 2 - p.k4 * e_u ** 2
         sig = Paper3DSignals(err.along, err.cross, err.vertical, psi_e, psi_los, gamma_e,
                              gamma_los, beta, alpha, f, r_d, q_d, star[0], star[1],
-                             aux.alloc.y2, aux.alloc.z2, V1, V2, V2_dot)
+                             aux.alloc.y2, aux.alloc.z2, cmd.y_tunnel, cmd.z_tunnel, V1, V2,
+                             V2_dot)
         return Output6(controls, aux.flow[3], (), sig)
 
 
