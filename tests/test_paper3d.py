@@ -83,9 +83,9 @@ def test_lyapunov_function_decreases_on_the_helix():
     """V2 (V1 of the position and LOS errors plus the surge and rate errors) sampled every
     second along the helix run: it falls from its start by orders of magnitude and never
     rises by more than 1e-6 of its initial value. The helix is nearly level (climb 1.9
-    deg), so the cross-plane term is small; the fins are driven at tau_fin = 0.05 s
-    through the 1 s servo and do not saturate after the first seconds (docs/sixdof.md
-    states where V2 does rise: the dive profile's climbs)."""
+    deg), so the cross-plane term K is small, and the fins are driven at tau_fin = 0.05 s
+    through the 1 s servo (conditions C1-C3 of docs/sixdof.md, which also states where V2
+    does rise: the dive profile's descent and climb). The design part of V2_dot is <= 0."""
     run, sig = _case("helix")
     V = sig.V2
     assert np.all(np.isfinite(V)) and V[0] > 0.1

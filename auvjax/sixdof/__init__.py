@@ -2,7 +2,8 @@
 equations of motion of Fossen (2021, Chs. 2-8) as a pure JAX ODE with RK4, and 3-D
 paths with their target frames, a closed loop with a controller protocol of its own,
 the heading/pitch/speed autopilots, the 3-D adaptive LOS baseline ``alos3d-pid`` and
-the paper's law extended to 6 DOF, ``paper-3d`` (docs/sixdof.md). Standalone: not yet a :class:`auvjax.Plant` of the simulator.
+the paper's law extended to 6 DOF, ``paper-3d`` (docs/sixdof.md). Standalone: not yet a
+:class:`auvjax.Plant` of the simulator.
 """
 
 from .actuators import Actuators6 as Actuators6
