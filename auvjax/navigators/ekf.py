@@ -28,7 +28,8 @@ Update, one channel at a time, masked by its ``available`` flag, with ``z = h(x)
 
     nu = z - h(x)  (wrapped to (-pi, pi] for the heading)
     S = H P H^T + R,   K = P H^T S^-1
-    x^+ = x + K nu,   P^+ = (I - K H) P (I - K H)^T + K R K^T   (Joseph form)
+    x^+ = x + K nu,   P^+ = (I - K H) P (I - K H)^T + K R K^T   (Joseph form,
+                                                 evaluated as P - K (P H^T)^T - P H^T K^T + K S K^T)
 
 A fix delayed by ``D`` control periods is compared with the filter's position estimate
 of ``D`` instants ago (kept in the state) and applied to the present state with the
@@ -184,7 +185,8 @@ class EKF(Navigator):
         Phi, x1 = jax.jacfwd(propagate, has_aux=True)(state.x)
         Qc = jnp.diag(_process_psd(params, sensors, lay, state.x.dtype))
         T = steps * dt
-        P = Phi @ state.P @ Phi.T + 0.5 * T * (Phi @ Qc @ Phi.T + Qc)
+        half = 0.5 * T * Qc  # Phi P Phi^T + (Phi Qc Phi^T + Qc) T / 2 in one product
+        P = Phi @ (state.P + half) @ Phi.T + half
         return state._replace(x=x1, P=0.5 * (P + P.T))
 
     def update(self, state, measurements, params, sensors) -> EKFState:
@@ -228,11 +230,23 @@ def _joseph(x, P, nu, H, R, available):
     """The masked Joseph-form update (module docstring)."""
     PHt = P @ H.T
     S = H @ PHt + R
-    K = jnp.linalg.solve(S, PHt.T).T
-    A = jnp.eye(x.shape[0], dtype=x.dtype) - K @ H
-    P1 = A @ P @ A.T + K @ R @ K.T
+    K = PHt @ _inverse_small(S)
+    # (I - K H) P (I - K H)^T + K R K^T expanded into (n, m) x (m, n) products: the same
+    # form for any gain K, without the (n, n) x (n, n) products that dominate a batch
+    KS = K @ S
+    P1 = P - K @ PHt.T - PHt @ K.T + KS @ K.T
     return (jnp.where(available, x + K @ nu, x),
             jnp.where(available, 0.5 * (P1 + P1.T), P))
+
+
+def _inverse_small(S):
+    """The inverse of a 1 x 1 or 2 x 2 innovation covariance in closed form (an LU
+    factorisation per channel and instant costs more than the rest of the update in a
+    batch on a CPU)."""
+    if S.shape[0] == 1:
+        return 1.0 / S
+    a, b, c, d = S[0, 0], S[0, 1], S[1, 0], S[1, 1]
+    return jnp.stack([jnp.stack([d, -b]), jnp.stack([-c, a])]) / (a * d - b * c)
 
 
 def layout(ekf: EKF, sensors: SensorSuite) -> Layout:
