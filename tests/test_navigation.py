@@ -12,7 +12,9 @@
   of a loop over them.
 * The gradient of a cost through sensors, filter and controller (a gain and a filter
   noise level) matches central finite differences.
-* Bad input is refused in one line naming the key, before tracing.
+* Bad input is refused in one line naming the key, before tracing (the API, the
+  configuration and the CLI: exit status 2).
+* ``compare`` and the tuner's cost run with navigation on (a tiny horizon).
 
 Few programs: one unbatched EKF run of the paper's controller (6 s, 20 Hz control,
 saved every control period) shared by the zero-noise and finite-difference checks, its
