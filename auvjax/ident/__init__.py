@@ -43,5 +43,6 @@ from .logs import write_log as write_log
 from .manoeuvres import KINDS as KINDS
 from .manoeuvres import Manoeuvre as Manoeuvre
 from .manoeuvres import add_noise as add_noise
+from .manoeuvres import check_manoeuvre as check_manoeuvre
 from .manoeuvres import run_manoeuvre as run_manoeuvre
 from .manoeuvres import select_columns as select_columns

@@ -44,7 +44,7 @@ from ..plants.base import check_is_plant
 from .logs import COLUMNS, STATE_COLUMNS, Log, make_log
 from .model import hold_step
 
-__all__ = ["KINDS", "Manoeuvre", "run_manoeuvre", "add_noise", "select_columns"]
+__all__ = ["KINDS", "Manoeuvre", "check_manoeuvre", "run_manoeuvre", "add_noise", "select_columns"]
 
 KINDS = ("speed-steps", "turning-circle", "zigzag-10", "zigzag-20", "prbs")
 
@@ -72,7 +72,9 @@ class Manoeuvre(NamedTuple):
     seed: int = 0
 
 
-def _check(m: Manoeuvre) -> int:
+def check_manoeuvre(m: Manoeuvre) -> int:
+    """The number of log rows of ``m``; :class:`auvjax.ConfigError` naming the key of a
+    bad field."""
     if m.kind not in KINDS:
         raise ConfigError(f"--kind must be one of {', '.join(KINDS)}; got {m.kind!r}")
     for k in ("duration", "dt", "prbs_period"):
@@ -162,7 +164,7 @@ def run_manoeuvre(m: Manoeuvre, plant, controller=None, scenario=None, params=No
     """Run the trial ``m`` on ``plant`` (any :class:`auvjax.Plant`), open loop or under
     ``controller`` (with its ``scenario``, whose path it follows, and ``params``), and
     return the noiseless :class:`Log` of every column."""
-    n = _check(m)
+    n = check_manoeuvre(m)
     check_is_plant(plant)
     plant.check(m.dt / m.n_sub)
     table = _open_loop(m, n)

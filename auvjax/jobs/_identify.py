@@ -46,8 +46,7 @@ from ..config import plant_from_config
 from ..config.schema import toml_value
 from ..ident import fit as fit_logs
 from ..ident import DEFAULT_SEGMENT, read_log, write_log
-from ..ident.manoeuvres import _check as check_manoeuvre
-from ..ident.manoeuvres import add_noise, run_manoeuvre, select_columns
+from ..ident.manoeuvres import add_noise, check_manoeuvre, run_manoeuvre, select_columns
 from ..plants.nominal import NominalPlant
 from ..plots.identify import write_identify_figures
 from ._cost import check_cost, identify_cost, manoeuvre_cost
@@ -115,8 +114,13 @@ def identify_job(cfg, log_paths, free, outdir, sigma=None, segment=DEFAULT_SEGME
                  max_steps=200, progress=True, figures=True, echo=print) -> int:
     """Fit the vehicle of ``cfg`` (the start) to the logs and write ``outdir``."""
     logs = [read_log(p) for p in log_paths]  # every log checked before any work
-    rows = sum(len(log.t) * len(log.columns()) for log in logs)
-    check_cost(identify_cost(rows, len(free) + 8), echo=echo, command="identify")
+    # the Jacobian's columns: the free parameters (a current is two) and the six initial
+    # states of every shooting segment (a bad --segment is refused by the fit, by name)
+    if isinstance(segment, (int, float)) and math.isfinite(segment) and segment > 0:
+        segments = sum(math.ceil((log.t[-1] - log.t[0]) / segment) for log in logs)
+        rows = sum(len(log.t) * len(log.columns()) for log in logs)
+        check_cost(identify_cost(rows, len(free) + 1 + 6 * segments), echo=echo,
+                   command="identify")
     out = Path(outdir)
     if out.exists() and not out.is_dir():
         prepare_out_dir(out)  # raises, naming --out
